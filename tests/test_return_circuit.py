@@ -11,6 +11,7 @@ import pytest
 
 import railwatt
 from conftest import EXAMPLES, absolute_infrastructure
+from test_report import Page, browser  # noqa: F401  (the browser fixture)
 
 SCENARIO = EXAMPLES / "stray-current" / "scenario.toml"
 
@@ -65,12 +66,30 @@ def test_the_stray_current_figures_agree(leaky):
     assert 0.0 < sc["mean_a"] <= sc["max_a"]
 
 
+def test_the_stray_current_table_gives_the_summary_over_time(leaky):
+    res, out = leaky
+    stray = pd.read_parquet(out / "stray_current.parquet")
+    assert list(stray.columns) == ["time_s", "track", "stray_current_a"]
+    sc = res.summary["stray_current"]
+    # One row per recorded step (every step here) and leaking track.
+    assert set(stray.track) == set(sc["tracks"])
+    assert len(stray) == res.summary["steps"] * len(sc["tracks"])
+    assert (stray.stray_current_a >= 0.0).all()
+    total = stray.groupby("time_s").stray_current_a.sum()
+    assert total.mean() == pytest.approx(sc["mean_a"], rel=1e-9)
+    assert total.max() == pytest.approx(sc["max_a"], rel=1e-12)
+    per_track = stray.groupby("track").stray_current_a.mean()
+    for track, figures in sc["tracks"].items():
+        assert per_track[track] == pytest.approx(figures["mean_a"], rel=1e-9)
+    assert 'id="fig-stray_current"' in (out / "report.html").read_text(encoding="utf-8")
+
+
 def test_an_insulated_system_has_no_rail_potential_table(tmp_path):
     text = absolute_infrastructure(SCENARIO.read_text(encoding="utf-8"))
     path = tmp_path / "insulated.toml"
     path.write_text(text.replace("rail_earth_s_per_km = 0.5", "rail_earth_s_per_km = 0"), encoding="utf-8")
     res = railwatt.Scenario.load(path).run(progress=False)
-    assert res.rail_potential is None
+    assert res.rail_potential is None and res.stray_current is None
     assert "stray_current" not in res.summary and "rail_potential" not in res.summary
     assert res.summary["energy_kwh"]["earth_losses"] == 0.0
     # Against the reference rail (the return at PS1): 0 there.
@@ -115,3 +134,55 @@ def test_a_limiter_on_no_track_exits_2_naming_it(run_cli, tmp_path):
     code, _, err = run_cli("run", str(path), "--out", str(tmp_path / "out"), "--quiet")
     assert code == 2, err
     assert "supply.voltage_limiters.VL9" in err and "nowhere" in err, err
+
+
+def test_rail_pieces_keep_the_worst_of_each_piece():
+    from railwatt.report import rail_pieces
+
+    s = np.arange(0.0, 101.0, 10.0)  # 11 positions
+    lo = -np.linspace(0.0, 5.0, 11)
+    hi = np.array([1.0, 2.0, 9.0, 1.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0])
+    pieces = rail_pieces(s, lo, hi, 3)
+    assert [p[:2] for p in pieces] == [[0.0, 30.0], [30.0, 70.0], [70.0, 100.0]]
+    # Positions 0-2: +9 V; 3-6: -3 V (the lowest, larger than +1 V); 7-10: -5 V.
+    assert [p[2] for p in pieces] == [9.0, -3.0, -5.0]
+    assert len(rail_pieces(s, lo, hi, 50)) == 11
+
+
+@pytest.mark.browser
+def test_the_map_colours_by_rail_potential(leaky, browser):  # noqa: F811
+    """The report's rail potential view: tracks in pieces coloured by the run's worst rail
+    potential there, vehicles by the rail potential under them, and back."""
+    res, out = leaky
+    p = Page(browser, out / "report.html")
+    try:
+        assert p.js("() => document.querySelector('.rail-pieces').getAttribute('visibility')") == "hidden"
+        p.page.select_option("#rw-colour", "r")
+        assert p.js("() => document.querySelector('.rail-pieces').getAttribute('visibility')") == "visible"
+        assert "rail potential" in p.js("() => document.querySelector('#rw-legend').textContent")
+        worst = p.js(
+            "() => Array.from(document.querySelectorAll('#rw-map polyline.rail-piece')).map(l => Number(l.getAttribute('data-rail-v')))"
+        )
+        rail = res.rail_potential
+        # The worst piece is the run's rail potential of largest magnitude.
+        top = max(rail.max_v.max(), -rail.min_v.min())
+        assert max(abs(w) for w in worst) == pytest.approx(top, abs=0.05)
+        # A vehicle's colour follows the rail potential under it: at a frame where one is
+        # well above earth, it is reddish; where one is well below, bluish.
+        shown = np.array(p.js("() => JSON.parse(document.getElementById('rw-data').textContent).times"))
+        v = res.vehicles[res.vehicles.time_s.isin(shown)]
+        for sign, channel in ((1.0, 0), (-1.0, 2)):
+            row = v.loc[(sign * v.rail_potential_v).idxmax()]
+            frame = int(np.searchsorted(shown, row.time_s))
+            p.set_slider(frame)
+            fill = p.js(
+                "(id) => document.querySelector(`#rw-map circle.vehicle[data-vehicle=\"${id}\"]`).getAttribute('fill')",
+                str(row.vehicle),
+            )
+            rgb = [int(x) for x in fill[4:-1].split(",")]
+            assert rgb[channel] > rgb[2 - channel] + 40, (sign, fill)
+        p.page.select_option("#rw-colour", "u")
+        assert p.js("() => document.querySelector('.rail-pieces').getAttribute('visibility')") == "hidden"
+        assert p.errors == []
+    finally:
+        p.page.close()

@@ -82,6 +82,8 @@ class _RunOutput(TypedDict):
     timetable: dict[str, list[Any]]
     # Rail potential columns by name (empty where no return is connected to earth).
     rail_potential: dict[str, NDArray[Any]]
+    # Stray current columns by name (empty where no return leaks to earth).
+    stray_current: dict[str, NDArray[Any]]
 
 # A pyclass: it cannot be subclassed.
 @final

@@ -52,6 +52,8 @@ RESULT_FILES = (
     "timetable.csv",
     "rail_potential.parquet",
     "rail_potential.csv",
+    "stray_current.parquet",
+    "stray_current.csv",
 )
 
 #: A work folder of the naming without an owner counts as left by a dead run once nothing

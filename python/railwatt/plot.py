@@ -478,6 +478,55 @@ class PlotAccessor:
         axes[-1].set_xlabel("position on the track (m)")
         return fig
 
+    def stray_current(self, tracks: Sequence[str] | None = None, max_tracks: int = 8) -> Figure:
+        """The stray current over time (``stray_current.parquet``): the total leaving the
+        rails into earth, and per track, with the run's mean (docs/return-circuit.md)."""
+        df = self._r.stray_current
+        if df is None or len(df) == 0:
+            return _empty("No stray current: no return leaks to earth, or no step was recorded.")
+        names = _select(df["track"], tracks)[:max_tracks]
+        fig, (ax,) = _figure(1, height_in=3.2)
+        span = _span([df])
+        total = df.groupby("time_s", sort=True)["stray_current_a"].sum()
+        _plot(
+            ax,
+            total.index.to_numpy(float),
+            total.to_numpy(float),
+            span,
+            color="k",
+            lw=1.2,
+            label="all tracks",
+            gid="stray:total",
+        )
+        if len(names) > 1:
+            groups = {str(k): g.sort_values("time_s", kind="stable") for k, g in df.groupby("track", sort=False)}
+            for name in names:
+                g = groups[name]
+                _plot(
+                    ax,
+                    g["time_s"].to_numpy(float),
+                    g["stray_current_a"].to_numpy(float),
+                    span,
+                    lw=0.8,
+                    label=f"track {text(name)}",
+                    gid=f"stray:{name}",
+                )
+        mean_a = (self._r.summary.get("stray_current") or {}).get("mean_a")
+        if mean_a is not None:
+            ax.axhline(
+                float(mean_a),
+                color="tab:red",
+                ls="--",
+                lw=0.8,
+                label=f"mean of the run {float(mean_a):.3g} A",
+                gid="stray:mean",
+            )
+        ax.set_ylabel("stray current (A)")
+        ax.set_xlabel("time (s)")
+        ax.set_title("Stray current: what leaves the rails into earth")
+        _legend(ax)
+        return fig
+
     def voltage_along_line(self, time_s: float) -> Figure:
         """Voltage at each vehicle and substation against position, at the recorded time
         nearest ``time_s``. A chain of tracks (all on one row of the schematic layout) is

@@ -45,12 +45,14 @@ STORAGE_COLUMNS = schema.columns("storage")
 WINDOW_COLUMNS = schema.columns("windows")
 TIMETABLE_COLUMNS = schema.columns("timetable")
 RAIL_POTENTIAL_COLUMNS = schema.columns("rail_potential")
+STRAY_CURRENT_COLUMNS = schema.columns("stray_current")
 TEXT_COLUMNS = (
     schema.id_columns("vehicles")
     | schema.id_columns("substations")
     | schema.id_columns("storage")
     | schema.id_columns("windows")
     | schema.id_columns("rail_potential")
+    | schema.id_columns("stray_current")
 )
 COUNT_COLUMNS = {c["name"] for table in schema.TABLES for c in schema.schema()[table] if c["kind"] == "count"}
 
@@ -134,8 +136,10 @@ def json_safe(value: Any) -> Any:
 class Results:
     """The outcome of a run: ``vehicles`` and ``substations`` tables, ``summary``, ``network``,
     the optional ``storage`` table of wayside stores, ``windows`` table of trailing
-    windows, ``timetable`` table of timetabled runs and ``rail_potential`` table of the
-    rail potential's extremes along the tracks (where a return is connected to earth)."""
+    windows, ``timetable`` table of timetabled runs, ``rail_potential`` table of the
+    rail potential's extremes along the tracks (where a return is connected to earth) and
+    ``stray_current`` table of the stray current per step and track (where a return leaks
+    to earth)."""
 
     def __init__(
         self,
@@ -147,6 +151,7 @@ class Results:
         windows: pd.DataFrame | None = None,
         timetable: pd.DataFrame | None = None,
         rail_potential: pd.DataFrame | None = None,
+        stray_current: pd.DataFrame | None = None,
     ) -> None:
         self.vehicles = _check_table(vehicles, VEHICLE_COLUMNS, "vehicles table")
         self.substations = _check_table(substations, SUBSTATION_COLUMNS, "substations table")
@@ -157,6 +162,9 @@ class Results:
             None
             if rail_potential is None
             else _check_table(rail_potential, RAIL_POTENTIAL_COLUMNS, "rail potential table")
+        )
+        self.stray_current = (
+            None if stray_current is None else _check_table(stray_current, STRAY_CURRENT_COLUMNS, "stray current table")
         )
         if not isinstance(summary, dict) or not isinstance(network, dict):
             raise InputError("summary and network must be dicts")
@@ -187,7 +195,8 @@ class Results:
         report.html (and vehicles.csv, substations.csv when ``csv``) to ``dir``; with
         wayside stores also storage.parquet (and storage.csv); with a supply also
         windows.parquet; with a timetable also timetable.parquet (and timetable.csv); where a
-        return is connected to earth also rail_potential.parquet (and rail_potential.csv).
+        return is connected to earth also rail_potential.parquet (and rail_potential.csv), and
+        where it leaks to earth stray_current.parquet (and stray_current.csv).
 
         The files are written to a work folder beside ``dir`` that is put in place only once
         complete (see :mod:`railwatt.outdir`): a failed, interrupted or killed write leaves
@@ -216,6 +225,8 @@ class Results:
                 self.timetable.to_parquet(tmp / "timetable.parquet", index=False)
             if self.rail_potential is not None:
                 self.rail_potential.to_parquet(tmp / "rail_potential.parquet", index=False)
+            if self.stray_current is not None:
+                self.stray_current.to_parquet(tmp / "stray_current.parquet", index=False)
             if csv:
                 self.vehicles.to_csv(tmp / "vehicles.csv", index=False)
                 self.substations.to_csv(tmp / "substations.csv", index=False)
@@ -225,6 +236,8 @@ class Results:
                     self.timetable.to_csv(tmp / "timetable.csv", index=False)
                 if self.rail_potential is not None:
                     self.rail_potential.to_csv(tmp / "rail_potential.csv", index=False)
+                if self.stray_current is not None:
+                    self.stray_current.to_csv(tmp / "stray_current.csv", index=False)
             _write_json(tmp / "summary.json", self.summary)
             _write_json(tmp / "network.json", self.network)
             write_report(self, tmp / "report.html")
@@ -252,7 +265,9 @@ class Results:
         timetable = pd.read_parquet(timetable_file) if timetable_file.is_file() else None
         rail_file = d / "rail_potential.parquet"
         rail_potential = pd.read_parquet(rail_file) if rail_file.is_file() else None
-        return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential)
+        stray_file = d / "stray_current.parquet"
+        stray_current = pd.read_parquet(stray_file) if stray_file.is_file() else None
+        return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential, stray_current)
 
 
 def _write_json(path: Path, data: Any) -> None:

@@ -97,6 +97,8 @@ def _results(raw: _core._RunOutput, started: float) -> Results:
     timetable = _timetable_frame(raw["timetable"]) if raw["timetable"]["train"] else None
     rail = raw["rail_potential"]
     rail_potential = _frame("rail_potential", rail, ids) if len(rail["s_m"]) else None
+    stray = raw["stray_current"]
+    stray_current = _frame("stray_current", stray, ids) if len(stray["time_s"]) else None
     return Results(
         vehicles=vehicles,
         substations=substations,
@@ -106,6 +108,7 @@ def _results(raw: _core._RunOutput, started: float) -> Results:
         windows=windows,
         timetable=timetable,
         rail_potential=rail_potential,
+        stray_current=stray_current,
     )
 
 

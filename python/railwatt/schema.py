@@ -13,7 +13,7 @@ from typing import Any
 
 from railwatt import _core
 
-TABLES = ("vehicles", "substations", "storage", "windows", "timetable", "rail_potential")
+TABLES = ("vehicles", "substations", "storage", "windows", "timetable", "rail_potential", "stray_current")
 
 
 @cache
@@ -50,6 +50,8 @@ def markdown() -> str:
         "timetable": "timetable.parquet, only with a `[timetable]`; one row per timetabled run and OCP",
         "rail_potential": "rail_potential.parquet, only where a return is connected to earth (docs/return-circuit.md); "
         "one row per position along a track, every `[supply.rail_potential] step_m` (10 m) and at every node",
+        "stray_current": "stray_current.parquet, only where a return leaks to earth (docs/return-circuit.md); "
+        "one row per recorded step and leaking track",
     }
     for table in TABLES:
         lines += ["", f"## `{table}` ({files[table]})", "", "| column | unit | meaning |", "|---|---|---|"]

@@ -288,6 +288,7 @@ fn output_dict(py: Python<'_>, out: Output) -> PyResult<Bound<'_, pyo3::types::P
     tt.set_item("delay_s", t.delay_s)?;
     d.set_item("timetable", tt)?;
     d.set_item("rail_potential", columns(py, out.rail_potential.into_columns())?)?;
+    d.set_item("stray_current", columns(py, out.stray_current.into_columns())?)?;
     Ok(d)
 }
 

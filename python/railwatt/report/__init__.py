@@ -81,6 +81,19 @@ def render_report(results: Results, max_frames: int = MAX_FRAMES) -> str:
     title = f"railwatt report: {display_name(summary.get('scenario', ''))}"
     csp = f"default-src 'none'; img-src data:; style-src 'unsafe-inline'; script-src 'sha256-{script_hash}'"
     note = _frames_note(data)
+    colour_choice = (
+        '<label>colour by <select id="rw-colour"><option value="u">pantograph voltage</option>'
+        '<option value="r">rail potential</option></select></label>'
+        if data["rail"]
+        else ""
+    )
+    rail_note = (
+        " In the rail potential view, vehicles and the substations' bases are coloured by the rail potential "
+        "against earth under them at that time, and each track by the rail potential of largest magnitude "
+        "reached there over the whole run (rail_potential.parquet)."
+        if data["rail"]
+        else ""
+    )
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -98,13 +111,14 @@ def render_report(results: Results, max_frames: int = MAX_FRAMES) -> str:
         '<button type="button" id="rw-play">Play</button>'
         '<label>speed <select id="rw-speed"></select></label>'
         '<input type="range" id="rw-slider" min="0" max="0" value="0" step="1" aria-label="time">'
-        '<span id="rw-time"></span></div>',
+        '<span id="rw-time"></span>' + colour_choice + "</div>",
         '<div class="map-wrap"><svg id="rw-map" xmlns="http://www.w3.org/2000/svg" role="img" aria-label="network"></svg>'
         '<div id="rw-tooltip" class="tooltip" hidden></div></div>',
         '<svg id="rw-legend" xmlns="http://www.w3.org/2000/svg" width="760" height="56" role="img" aria-label="colour scale"></svg>',
         f'<p class="note" id="rw-layout-note">{html.escape(_layout_note(layout))} '
         "Vehicles are coloured by pantograph voltage; the bar at each substation is proportional to its current "
-        "(red: feeding the line, blue: taking energy back). Hover over a vehicle or substation for its values.</p>",
+        "(red: feeding the line, blue: taking energy back). Hover over a vehicle or substation for its values."
+        f"{html.escape(rail_note)}</p>",
         "</section>",
         '<section id="summary"><h2>Summary</h2>',
         _summary_tables(results),
@@ -202,13 +216,18 @@ _VEHICLE_SERIES = (
     ("i", "line_current_a", 1.0, 1.0, 1),
 )
 _SOC_SERIES = ("soc", "soc", 100.0, 1.0, 1)
+#: The rail potential under a vehicle (0.1 V), where a return is connected to earth.
+_RAIL_SERIES = ("r", "rail_potential_v", 1.0, 1.0, 1)
+#: Most coloured pieces per track in the map's rail potential view.
+MAX_RAIL_PIECES = 200
 
 
 def vehicle_frames(
-    vdf: pd.DataFrame, shown: np.ndarray, track_index: dict[str, int], storage: set[str]
+    vdf: pd.DataFrame, shown: np.ndarray, track_index: dict[str, int], storage: set[str], rail: bool = False
 ) -> list[dict[str, Any]]:
     """Each vehicle's values at the shown frames, only over the frames where it is on
-    the line: ``{"id", "f", "k", "s", "u", "v", "p", "i"[, "soc"]}``, where entry ``j`` of
+    the line: ``{"id", "f", "k", "s", "u", "v", "p", "i"[, "soc"][, "r"]}`` (``r``, the
+    rail potential, when ``rail``), where entry ``j`` of
     every array belongs to frame ``f + j``, from the first to the last frame at which the
     vehicle is recorded (a frame inside that span without a record has ``k = -1`` and
     nulls). ``k`` is the track's index, -1 for a track not drawn; a vehicle never
@@ -241,7 +260,8 @@ def vehicle_frames(
     k = np.full(offset[-1], -1, dtype=np.int64)
     k[at] = k_of[tcodes]
     series = {}
-    for key_, column, factor, divisor, digits in _VEHICLE_SERIES + ((_SOC_SERIES,) if storage else ()):
+    extra = ((_SOC_SERIES,) if storage else ()) + ((_RAIL_SERIES,) if rail else ())
+    for key_, column, factor, divisor, digits in _VEHICLE_SERIES + extra:
         a = np.full(offset[-1], np.nan)
         a[at] = vdf[column].to_numpy(float)[rows] * factor / divisor
         series[key_] = _rounded(a, digits)
@@ -254,6 +274,8 @@ def vehicle_frames(
             item[key_] = series[key_][lo:hi]
         if str(name) in storage:
             item["soc"] = series["soc"][lo:hi]
+        if rail:
+            item["r"] = series["r"][lo:hi]
         out.append(item)
     return out
 
@@ -274,7 +296,8 @@ def animation_data(results: Results, layout: Layout, max_frames: int = MAX_FRAME
         for tid, t in zip(track_ids, network.get("tracks", []))
     ]
     storage = {str(v) for v in results.summary.get("storage_vehicles") or []}
-    vehicles = vehicle_frames(results.vehicles, shown, track_index, storage)
+    rail = results.rail_potential is not None
+    vehicles = vehicle_frames(results.vehicles, shown, track_index, storage, rail)
     subs_at = {str(s["id"]): s for s in network.get("substations", [])}
     substations = []
     sdf = results.substations
@@ -291,6 +314,7 @@ def animation_data(results: Results, layout: Layout, max_frames: int = MAX_FRAME
                 "y": round(y, 3),
                 "i": _rounded(g["current_a"].to_numpy(float), 1),
                 "ub": _rounded(g["busbar_voltage_v"].to_numpy(float), 1),
+                **({"r": _rounded(g["rail_potential_v"].to_numpy(float), 1)} if rail else {}),
             }
         )
     ocps = []
@@ -325,7 +349,47 @@ def animation_data(results: Results, layout: Layout, max_frames: int = MAX_FRAME
         "colour": colour_stops(
             results.summary, float(u.min()) if len(u) else float("nan"), float(u.max()) if len(u) else float("nan")
         ),
+        "rail": rail_view(results, track_ids) if rail else None,
     }
+
+
+def rail_pieces(s_m: np.ndarray, min_v: np.ndarray, max_v: np.ndarray, pieces: int) -> list[list[float]]:
+    """One track's rail potential envelope as at most ``pieces`` coloured pieces
+    ``[from_m, to_m, worst_v]`` (sorted positions ``s_m``): each piece's worst is the
+    extreme of larger magnitude over its positions, with its sign, so that no piece shows
+    less than the worst at any of its positions."""
+    n = len(s_m)
+    if n == 0:
+        return []
+    worst = np.where(max_v >= -min_v, max_v, min_v)
+    edges = np.unique(np.linspace(0, n, min(pieces, n) + 1).astype(np.int64))
+    out = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        w = worst[a:b]
+        j = int(np.argmax(np.abs(w)))
+        out.append([round(float(s_m[a]), 1), round(float(s_m[min(b, n - 1)]), 1), round(float(w[j]), 1)])
+    return out
+
+
+def rail_view(results: Results, track_ids: list[str]) -> dict[str, Any]:
+    """The map's rail potential view: per drawn track its envelope in pieces, and a
+    diverging colour scale symmetric about earth (0 V) out to the largest magnitude of
+    the run, with the long-term limit the summary judges against."""
+    rail = results.rail_potential
+    assert rail is not None
+    pieces: list[list[list[float]]] = []
+    for tid in track_ids:
+        t = rail[rail["track"] == tid].sort_values("s_m", kind="stable")
+        pieces.append(
+            rail_pieces(
+                t["s_m"].to_numpy(float), t["min_v"].to_numpy(float), t["max_v"].to_numpy(float), MAX_RAIL_PIECES
+            )
+        )
+    top = max(float(rail["max_v"].max()), -float(rail["min_v"].min()), 1.0)
+    limits = (results.summary.get("rail_potential") or {}).get("limits") or []
+    long_term_v = float(limits[-1]["limit_v"]) if limits else None
+    colour = [[-top, "#2166ac"], [-0.5 * top, "#92c5de"], [0.0, "#f0f0f0"], [0.5 * top, "#f4a582"], [top, "#b2182b"]]
+    return {"pieces": pieces, "colour": colour, "long_term_v": long_term_v}
 
 
 def _frames_note(data: dict[str, Any]) -> str:
@@ -530,6 +594,10 @@ def _plots(results: Results) -> str:
                 "Rail potential against earth along each track: lowest and highest over the run",
                 p.rail_potential(),
             )
+        )
+    if results.stray_current is not None:
+        figures.append(
+            ("stray_current", "Stray current over time: the current leaving the rails into earth", p.stray_current())
         )
     out = []
     if n_vehicles > n:

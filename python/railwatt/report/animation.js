@@ -1,5 +1,6 @@
 // The animation of a railwatt run: tracks, substations with current bars, vehicles
-// coloured by pantograph voltage. Data comes from the JSON element #rw-data; every name
+// coloured by pantograph voltage, or (where a return is connected to earth) vehicles,
+// substations and tracks coloured by rail potential. Data comes from the JSON element #rw-data; every name
 // is set with textContent (never parsed as markup).
 (function () {
   "use strict";
@@ -12,6 +13,7 @@
   var speedSelect = document.getElementById("rw-speed");
   var slider = document.getElementById("rw-slider");
   var timeLabel = document.getElementById("rw-time");
+  var colourSelect = document.getElementById("rw-colour");
   var BAR_MAX_PX = 60;
   var BAR_WIDTH_PX = 8;
   var VEHICLE_R_PX = 6;
@@ -55,19 +57,26 @@
     return [parseInt(h.slice(1, 3), 16), parseInt(h.slice(3, 5), 16), parseInt(h.slice(5, 7), 16)];
   }
 
-  var stops = data.colour.map(function (s) { return [s[0], hexToRgb(s[1])]; });
+  function scale(list) { return list.map(function (s) { return [s[0], hexToRgb(s[1])]; }); }
+  var voltageStops = scale(data.colour);
+  var railStops = data.rail ? scale(data.rail.colour) : null;
+  // "u": pantograph voltage; "r": rail potential.
+  var view = "u";
+  var stops = voltageStops;
 
-  function colour(u) {
+  function colour(u) { return colourBy(stops, u); }
+
+  function colourBy(list, u) {
     if (u === null || u === undefined) return "#999999";
-    if (u <= stops[0][0]) return rgb(stops[0][1]);
-    for (var i = 1; i < stops.length; i++) {
-      if (u <= stops[i][0]) {
-        var a = stops[i - 1], b = stops[i];
+    if (u <= list[0][0]) return rgb(list[0][1]);
+    for (var i = 1; i < list.length; i++) {
+      if (u <= list[i][0]) {
+        var a = list[i - 1], b = list[i];
         var f = b[0] === a[0] ? 1 : (u - a[0]) / (b[0] - a[0]);
         return rgb([0, 1, 2].map(function (c) { return a[1][c] + f * (b[1][c] - a[1][c]); }));
       }
     }
-    return rgb(stops[stops.length - 1][1]);
+    return rgb(list[list.length - 1][1]);
   }
 
   function rgb(c) {
@@ -148,6 +157,25 @@
     }
   });
 
+  // Track k between positions s0 and s1 as polyline points.
+  function piecePoints(k, s0, s1) {
+    var pts = [pointAt(k, s0)];
+    data.tracks[k].pts.forEach(function (p) { if (p[0] > s0 && p[0] < s1) pts.push([p[1], p[2]]); });
+    pts.push(pointAt(k, s1));
+    return pts.map(function (p) { return p[0] + "," + p[1]; }).join(" ");
+  }
+
+  var gRail = el("g", { "class": "rail-pieces", visibility: "hidden" }, svg);
+  if (data.rail) {
+    data.rail.pieces.forEach(function (pieces, k) {
+      pieces.forEach(function (piece) {
+        var line = el("polyline", { "class": "rail-piece", points: piecePoints(k, piece[0], piece[1]), "data-rail-v": piece[2] }, gRail);
+        line.setAttribute("stroke", colourBy(railStops, piece[2]));
+        el("title", {}, line).textContent = shownName(data.tracks[k].id, data.tracks[k].name) + ": rail potential up to " + fmt(piece[2], "V");
+      });
+    });
+  }
+
   var gOcps = el("g", { "class": "ocps" }, svg);
   data.ocps.forEach(function (o) {
     var dot = el("circle", { "class": "ocp", cx: o.x, cy: o.y, r: 3 }, gOcps);
@@ -163,8 +191,9 @@
     s.i.forEach(function (i) { if (i !== null && Math.abs(i) > maxCurrent) maxCurrent = Math.abs(i); });
   });
   var gSubs = el("g", { "class": "substations" }, svg);
+  var subBases = [];
   var subBars = data.substations.map(function (s, n) {
-    el("rect", { "class": "sub-base", x: s.x - BAR_WIDTH_PX / 2 - 2, y: s.y - 5, width: BAR_WIDTH_PX + 4, height: 3 }, gSubs);
+    subBases[n] = el("rect", { "class": "sub-base", x: s.x - BAR_WIDTH_PX / 2 - 2, y: s.y - 5, width: BAR_WIDTH_PX + 4, height: 3 }, gSubs);
     var bar = el("rect", { "class": "sub-bar", x: s.x - BAR_WIDTH_PX / 2, y: s.y - 6, width: BAR_WIDTH_PX, height: 0 }, gSubs);
     bar.setAttribute("data-substation", s.id);
     var sl = label(s.id, { "class": "sub-label", x: s.x + BAR_WIDTH_PX, y: s.y - 8 }, gSubs);
@@ -220,7 +249,7 @@
       }
       m.circle.setAttribute("cx", p[0]);
       m.circle.setAttribute("cy", p[1]);
-      m.circle.setAttribute("fill", colour(at(v, "u")));
+      m.circle.setAttribute("fill", colour(at(v, view)));
       m.text.setAttribute("x", p[0] + VEHICLE_R_PX + 2);
       m.text.setAttribute("y", p[1] - VEHICLE_R_PX - 2);
     });
@@ -228,6 +257,7 @@
       var i = s.i[frame];
       var h = maxCurrent > 0 && i !== null ? Math.abs(i) / maxCurrent * BAR_MAX_PX : 0;
       var bar = subBars[n];
+      if (view === "r") subBases[n].setAttribute("fill", colour(s.r[frame]));
       bar.setAttribute("height", h);
       // Feeding: bar up from the track in red; taking energy back: down, in blue.
       if (i !== null && i < 0) {
@@ -321,10 +351,12 @@
         "power " + fmt(at(v, "p"), "kW"),
         "current " + fmt(at(v, "i"), "A")
       ];
+      if (v.r) lines.push("rail potential " + fmt(at(v, "r"), "V"));
       if (v.soc) lines.push("state of charge " + fmt(at(v, "soc"), "%"));
     } else {
       var s = data.substations[hovered.index];
       lines = ["substation " + s.id, "current " + fmt(s.i[frame], "A"), "busbar voltage " + fmt(s.ub[frame], "V")];
+      if (s.r) lines.push("rail potential " + fmt(s.r[frame], "V"));
     }
     tooltip.textContent = lines.join("\n");
     tooltip.hidden = false;
@@ -332,6 +364,7 @@
 
   // ---------------------------------------------------------------- legend
   function drawLegend() {
+    while (legend.firstChild) legend.removeChild(legend.firstChild);
     var x0 = 20, x1 = 600, y = 8, h = 14;
     var lo = stops[0][0], hi = stops[stops.length - 1][0];
     var span = hi > lo ? hi - lo : 1;
@@ -343,7 +376,11 @@
     el("rect", { x: x0, y: y, width: x1 - x0, height: h, fill: "url(#rw-voltage-scale)", stroke: "#666" }, legend);
     var ticks = [];
     var lim = data.limits || {};
-    if (lim.umin1_v !== undefined) {
+    if (view === "r") {
+      ticks = [["", lo], ["earth", 0], ["", hi]];
+      var lt = data.rail.long_term_v;
+      if (lt !== null && lt < hi) ticks.push(["limit", lt], ["limit", -lt]);
+    } else if (lim.umin1_v !== undefined) {
       ticks = [["Umin1", lim.umin1_v], ["Un", lim.un_v], ["Umax1", lim.umax1_v]];
       if (lim.umin2_v !== lim.umin1_v) ticks.unshift(["Umin2", lim.umin2_v]);
       ticks.push(["Umax2", lim.umax2_v]);
@@ -356,7 +393,16 @@
       label(t[1].toFixed(0) + " V", { x: x, y: y + h + 16, "text-anchor": "middle" }, legend);
       if (t[0]) label(t[0], { x: x, y: y + h + 29, "text-anchor": "middle" }, legend);
     });
-    label("pantograph voltage", { x: x1 + 8, y: y + h - 2 }, legend);
+    label(view === "r" ? "rail potential" : "pantograph voltage", { x: x1 + 8, y: y + h - 2 }, legend);
+  }
+
+  function setView(v) {
+    view = v === "r" && data.rail ? "r" : "u";
+    stops = view === "r" ? railStops : voltageStops;
+    gRail.setAttribute("visibility", view === "r" ? "visible" : "hidden");
+    if (view === "u") subBases.forEach(function (b) { b.removeAttribute("fill"); });
+    drawLegend();
+    render();
   }
 
   // ---------------------------------------------------------------- controls
@@ -373,13 +419,15 @@
   slider.max = String(Math.max(0, data.times.length - 1));
   slider.addEventListener("input", function () { setFrame(Number(slider.value)); });
   playButton.addEventListener("click", function () { if (playing) pause(); else play(); });
+  if (colourSelect) colourSelect.addEventListener("change", function () { setView(colourSelect.value); });
 
   window.railwattAnimation = {
     frame: function () { return frame; },
     setFrame: setFrame,
     play: play,
     pause: pause,
-    playing: function () { return playing; }
+    playing: function () { return playing; },
+    setView: setView
   };
   if (data.times.length) setFrame(0);
 })();

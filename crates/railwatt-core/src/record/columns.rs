@@ -256,6 +256,16 @@ columns! {
     }
 }
 
+columns! {
+    /// The stray current table, one row per recorded step and track whose return leaks to
+    /// earth (see `record::rail`).
+    StrayCurrentColumns, StrayCurrentRow, STRAY_CURRENT_COLUMNS {
+        time_s: f64 as FLOAT, "s", "time at the end of the step";
+        track_index: u32 as ColumnKind::Id { ids: "track_ids" }, "", "the track";
+        stray_current_a: f64 as FLOAT, "A", "current leaving the track's return into earth (the leakage integrated where the rails are above earth)";
+    }
+}
+
 /// The columns of one table in table order: kernel columns with the derived ones placed
 /// after the column each names.
 pub fn table_columns(kernel: &[Column], derived: &[Column]) -> Vec<Column> {
@@ -276,6 +286,7 @@ pub struct Schema {
     pub windows: Vec<Column>,
     pub timetable: Vec<Column>,
     pub rail_potential: Vec<Column>,
+    pub stray_current: Vec<Column>,
 }
 
 /// The schema of the results tables.
@@ -287,6 +298,7 @@ pub fn schema() -> Schema {
         windows: table_columns(WINDOW_KERNEL_COLUMNS, &[]),
         timetable: TIMETABLE_COLUMNS.to_vec(),
         rail_potential: RAIL_POTENTIAL_COLUMNS.to_vec(),
+        stray_current: STRAY_CURRENT_COLUMNS.to_vec(),
     }
 }
 

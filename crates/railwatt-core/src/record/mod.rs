@@ -61,6 +61,9 @@ pub struct Output {
     /// The rail potential's extremes along the tracks (empty where nothing connects a
     /// return to earth).
     pub rail_potential: columns::RailPotentialTable,
+    /// The stray current per recorded step and leaking track (empty where nothing
+    /// connects a return to earth).
+    pub stray_current: columns::StrayCurrentColumns,
 }
 
 /// A run that stopped before its end: the error, and, when it failed after it had
@@ -164,8 +167,8 @@ impl Observer for Recorder {
     fn end_step(&mut self, state: &StepState, solution: Option<&Solution>) {
         self.steps_done = state.step;
         self.evaluator.end_step(state, solution);
-        self.rail.end_step(state.time_s, solution);
         let record = self.record_every > 0 && state.step % self.record_every == 0;
+        self.rail.end_step(state.time_s, solution, record);
         if record {
             self.evaluator.record_windows(state.step, self.record_every, &mut self.window_rows);
         }
@@ -352,9 +355,9 @@ impl Recorder {
         let window_element_ids = self.evaluator.element_ids(sim);
         let timetable = self.timetable.table(sim);
         let stats = &self.vehicle_stats;
-        let (rail_potential, rail_summary, stray) = self.rail.results(sim, &track_ids);
-        summary.rail_potential = rail_summary;
-        summary.stray_current = stray;
+        let rail = self.rail.results(sim, &track_ids);
+        summary.rail_potential = rail.rail;
+        summary.stray_current = rail.stray;
         summary.timetable =
             self.timetable.summary(sim, |i| (stats[i].energy_in_j, stats[i].energy_out_j, stats[i].traction_mech_j));
         Output {
@@ -371,7 +374,8 @@ impl Recorder {
             network: network::network_json(sim),
             fmu_columns: self.fmu.into_columns(),
             timetable,
-            rail_potential,
+            rail_potential: rail.table,
+            stray_current: rail.stray_rows,
         }
     }
 

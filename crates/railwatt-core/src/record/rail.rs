@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::columns::RailPotentialTable;
+use super::columns::{RailPotentialTable, StrayCurrentColumns, StrayCurrentRow};
 use crate::build::Simulation;
 use crate::supply::{Solution, SupplyNetwork};
 
@@ -102,6 +102,16 @@ pub struct StrayCurrentSummary {
     pub drainage_mean_a: BTreeMap<String, f64>,
 }
 
+/// What a run keeps of the return circuit: the tables and the summaries (empty and none
+/// without an earth connection).
+#[derive(Debug, Clone, Default)]
+pub struct RailResults {
+    pub table: RailPotentialTable,
+    pub stray_rows: StrayCurrentColumns,
+    pub rail: Option<RailPotentialSummary>,
+    pub stray: Option<StrayCurrentSummary>,
+}
+
 /// Per position: this step's potential, the extremes and the open episode.
 #[derive(Debug, Clone, Default)]
 struct Positions {
@@ -153,6 +163,13 @@ pub struct RailRecorder {
     conductor_stray_as: Vec<f64>,
     earthing_as: Vec<f64>,
     solved_s: f64,
+    /// The tracks whose return leaks (`track_ids` indices, ascending), each conductor's
+    /// entry among them (`u32::MAX` where it does not leak), this step's sums per entry,
+    /// and the recorded rows of the stray current per track.
+    stray_tracks: Vec<u32>,
+    conductor_stray_track: Vec<u32>,
+    track_stray_a: Vec<f64>,
+    stray_rows: StrayCurrentColumns,
 }
 
 impl RailRecorder {
@@ -204,8 +221,22 @@ impl RailRecorder {
         pos.max_t = vec![0.0; n];
         pos.since_s = vec![f64::NAN; n];
         pos.peak_v = vec![0.0; n];
+        let leaks = |k: usize| el.network.network().return_earth_s_per_m(k) > 0.0;
+        let mut stray_tracks: Vec<u32> =
+            (0..el.map.conductors.len()).filter(|&k| leaks(k)).map(|k| el.map.conductors[k].track as u32).collect();
+        stray_tracks.sort_unstable();
+        stray_tracks.dedup();
+        let conductor_stray_track = (0..el.map.conductors.len())
+            .map(|k| match leaks(k) {
+                true => stray_tracks.binary_search(&(el.map.conductors[k].track as u32)).map_or(u32::MAX, |e| e as u32),
+                false => u32::MAX,
+            })
+            .collect();
         RailRecorder {
             active: true,
+            track_stray_a: vec![0.0; stray_tracks.len()],
+            stray_tracks,
+            conductor_stray_track,
             step_m: el.rail.step_m,
             dt_s: sim.dt_s,
             long_term_v: el.rail.limits.last().map_or(f64::INFINITY, |l| l.1),
@@ -242,9 +273,13 @@ impl RailRecorder {
         }
     }
 
-    /// The step's extremes, episodes and stray current.
-    pub fn end_step(&mut self, time_s: f64, solution: Option<&Solution>) {
+    /// The step's extremes, episodes and stray current; its rows of the stray current
+    /// table when `record`.
+    pub fn end_step(&mut self, time_s: f64, solution: Option<&Solution>, record: bool) {
         let Some(sol) = solution.filter(|_| self.active) else { return };
+        if record {
+            self.record_stray(time_s, sol);
+        }
         let dt = self.dt_s;
         let start = time_s - dt;
         self.seen_step = true;
@@ -292,6 +327,19 @@ impl RailRecorder {
         }
     }
 
+    /// This step's stray current per leaking track, as rows.
+    fn record_stray(&mut self, time_s: f64, sol: &Solution) {
+        self.track_stray_a.fill(0.0);
+        for (&e, &a) in self.conductor_stray_track.iter().zip(&sol.conductor_stray_a) {
+            if let Some(sum) = self.track_stray_a.get_mut(e as usize) {
+                *sum += a;
+            }
+        }
+        for (&track_index, &stray_current_a) in self.stray_tracks.iter().zip(&self.track_stray_a) {
+            self.stray_rows.push(StrayCurrentRow { time_s, track_index, stray_current_a });
+        }
+    }
+
     /// Ends position `q`'s episode at `end_s`: an exceedance when its peak is above the
     /// limit for its duration (the limit of the shortest tabled duration at least as long:
     /// the lower of the two around it).
@@ -326,13 +374,9 @@ impl RailRecorder {
     }
 
     /// The table of extremes, the summaries (none without an earth connection).
-    pub fn results(
-        mut self,
-        sim: &Simulation,
-        track_ids: &[String],
-    ) -> (RailPotentialTable, Option<RailPotentialSummary>, Option<StrayCurrentSummary>) {
+    pub fn results(mut self, sim: &Simulation, track_ids: &[String]) -> RailResults {
         if !self.active || !self.seen_step {
-            return (RailPotentialTable::default(), None, None);
+            return RailResults::default();
         }
         self.finish();
         let p = &self.pos;
@@ -371,7 +415,8 @@ impl RailRecorder {
                 })
                 .collect(),
         };
-        (table, Some(rail), Some(self.stray(sim, track_ids)))
+        let stray = Some(self.stray(sim, track_ids));
+        RailResults { table, stray_rows: self.stray_rows, rail: Some(rail), stray }
     }
 
     fn stray(&self, sim: &Simulation, track_ids: &[String]) -> StrayCurrentSummary {
@@ -451,7 +496,7 @@ mod tests {
         for (k, &x) in v.iter().enumerate() {
             r.pos.now_v[0] = x;
             r.pos.evaluated[0] = true;
-            r.end_step(k as f64 + 1.0, Some(&sol));
+            r.end_step(k as f64 + 1.0, Some(&sol), false);
         }
         r.finish();
         r
