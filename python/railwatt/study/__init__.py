@@ -14,6 +14,7 @@ skips the cases done (by their ``case_hash``); at the end ``DIR/variants.parquet
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import platform
@@ -97,7 +98,7 @@ class Study:
         store = CaseStore(Path(out)) if out is not None else None
         done: dict[str, dict[str, Any]] = {}
         if store is not None:
-            done = {c.case_hash: r for c in spec.cases if (r := store.get(c.case_hash)) is not None}
+            done = {c.case_hash: _stored(r) for c in spec.cases if (r := store.get(c.case_hash)) is not None}
         todo = [c for c in spec.cases if c.case_hash not in done]
         results: dict[str, dict[str, Any]] = dict(done)
         tables: dict[str, Any] = {}
@@ -109,11 +110,13 @@ class Study:
             with _bar(len(spec.cases), len(done), progress) as bar, _kept_on_interrupt(store, results, spec):
                 for case, result in run_cases(c, spec.inputs, todo, spec.keep_tables):
                     table = result.pop("tables", None)
+                    summary_json = result.pop("summary_json", None)
                     if store is not None:
                         if table is not None:
                             table.write(store.tables_dir(case.case_hash))
                         if not result.get("lost"):
-                            store.put(case.case_hash, result)
+                            fields = {k: v for k, v in result.items() if k != "flat"}
+                            store.put(case.case_hash, fields, summary_json)
                     if table is not None:
                         tables[case.case_hash] = table
                     results[case.case_hash] = result
@@ -204,10 +207,17 @@ def rows(spec: _spec.StudySpec, results: dict[str, dict[str, Any]]) -> pd.DataFr
             status=r["status"],
             message=r["message"],
         )
-        if r["summary"] is not None:
-            row.update(flatten(r["summary"]))
+        if r["flat"] is not None:
+            row.update(r["flat"])
         records.append(row)
     return pd.DataFrame.from_records(records)
+
+
+def _stored(result: dict[str, Any]) -> dict[str, Any]:
+    """A stored case's result as a new one is held: its summary's scalars flattened."""
+    summary = result.pop("summary", None)
+    result["flat"] = flatten(summary) if summary is not None else None
+    return result
 
 
 #: Summary entries that are not figures of the case: said by the row, or lists.
@@ -219,17 +229,24 @@ def flatten(summary: dict[str, Any]) -> dict[str, Any]:
     ``substations.PS3.peak_current_a``, ids quoted where they are not bare)."""
     out: dict[str, Any] = {}
 
-    def walk(value: Any, path: list[str]) -> None:
-        if isinstance(value, dict):
-            for k, v in value.items():
-                if not path and k in _NOT_FLATTENED:
-                    continue
-                walk(v, [*path, k])
-        elif not isinstance(value, list):
-            out[_core.key_path(path)] = value
+    def walk(value: dict[str, Any], prefix: str) -> None:
+        for k, v in value.items():
+            if isinstance(v, dict):
+                walk(v, _child(prefix, k))
+            elif not isinstance(v, list):
+                out[_child(prefix, k)] = v
 
-    walk(summary, [])
+    walk({k: v for k, v in summary.items() if k not in _NOT_FLATTENED}, "")
     return out
+
+
+@functools.cache
+def _child(prefix: str, name: str) -> str:
+    """The key path of ``name`` under ``prefix``, its segment written as every railwatt
+    message writes it (quoted where it is not a bare key). A study's cases share their
+    keys, so each path is made once."""
+    segment = _core.key_path([name])
+    return f"{prefix}.{segment}" if prefix else segment
 
 
 def _study_json(spec: _spec.StudySpec, reused: int, timing: dict[str, float]) -> dict[str, Any]:

@@ -6,6 +6,10 @@ infrastructure once and keeps it for every case it gets, keyed by the hash of it
 Only the client writes the study's folder. A case whose run fails is a result (status
 ``failed``); a case whose worker died is retried by Dask, and when Dask gives up it is
 reported failed without a result file, so that the next run of the study tries it again.
+
+The client shares its cores with the workers, so a worker sends back what the client
+needs in the form it needs it: the summary's JSON text as the kernel wrote it (stored as
+it is) and its scalars already flattened (a row of variants.parquet).
 """
 
 from __future__ import annotations
@@ -46,8 +50,11 @@ def _build_and_run(
 
 
 def run_case(inputs: Inputs, case: Case, keep_tables: bool) -> dict[str, Any]:
-    """Build and run one case (on a worker); the result the client writes."""
+    """Build and run one case (on a worker); the result the client writes: ``status``,
+    ``message``, ``run_time_s``, ``summary_json`` (text, or None), ``flat`` (the
+    summary's scalars by key path, or None) and ``tables`` (kept tables, or None)."""
     from railwatt.scenario import _results
+    from railwatt.study import flatten
 
     started = time.perf_counter()
     files = {name: inputs.files[name] for name in case.files}
@@ -56,18 +63,28 @@ def run_case(inputs: Inputs, case: Case, keep_tables: bool) -> dict[str, Any]:
         raw = _build_and_run(inputs, case, infra, files)
     except RailwattError as e:
         partial = getattr(e, "partial", None)
-        summary = json.loads(partial["summary_json"]) if partial is not None else None
-        return {"status": "failed", "message": str(e), "summary": summary, "tables": None, "run_time_s": 0.0}
+        text = partial["summary_json"] if partial is not None else None
+        flat = flatten(json.loads(text)) if text is not None else None
+        return {
+            "status": "failed",
+            "message": str(e),
+            "summary_json": text,
+            "flat": flat,
+            "tables": None,
+            "run_time_s": 0.0,
+        }
+    run_time_s = time.perf_counter() - started
     # Without kept tables only the summary goes back: its tables are not made at all.
     results = _results(raw, started) if keep_tables else None
-    summary = results.summary if results is not None else json.loads(raw["summary_json"])
-    run_time_s = summary.pop("run_time_s", time.perf_counter() - started)
+    text = raw["summary_json"]
+    summary = json.loads(text)
     unfed = {v: t for v, t in summary["unsupplied_s"].items() if t > 0}
     message = ", ".join(f"{v} without supply for {t:g} s" for v, t in unfed.items())
     return {
         "status": "unfed" if unfed else "complete",
         "message": message,
-        "summary": summary,
+        "summary_json": text,
+        "flat": flatten(summary),
         "tables": results,
         "run_time_s": run_time_s,
         "worker_pid": os.getpid(),
@@ -98,7 +115,8 @@ def run_cases(
             result = {
                 "status": "failed",
                 "message": f"the case did not finish on the cluster: {type(e).__name__}: {e}",
-                "summary": None,
+                "summary_json": None,
+                "flat": None,
                 "tables": None,
                 "run_time_s": 0.0,
                 "lost": True,

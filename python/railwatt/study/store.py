@@ -1,6 +1,7 @@
 """A study's folder: each case's result in ``cases/<case_hash>.json``, written atomically
 as it arrives, so that a killed study loses nothing it had and a new run of it skips what
-is there."""
+is there. A case's file is its status, message and run time with its ``summary``: the
+summary.json of the case's run, as the kernel wrote it."""
 
 from __future__ import annotations
 
@@ -35,15 +36,19 @@ class CaseStore:
         return self.dir / f"{case_hash}.json"
 
     def get(self, case_hash: str) -> dict[str, Any] | None:
-        """The stored result, or None when there is none (or it cannot be read)."""
+        """The stored result (its ``summary`` parsed), or None when there is none (or it
+        cannot be read)."""
         try:
             result: dict[str, Any] = json.loads(self._file(case_hash).read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return None
         return result
 
-    def put(self, case_hash: str, result: dict[str, Any]) -> None:
-        text = json.dumps(result, allow_nan=False)
+    def put(self, case_hash: str, fields: dict[str, Any], summary_json: str | None) -> None:
+        """Store a case: its scalar ``fields`` and its summary's JSON text, kept as it is
+        (not parsed and written again)."""
+        head = json.dumps(fields, allow_nan=False)
+        text = f'{head[:-1]}, "summary": {summary_json or "null"}}}'
         write_atomic(self._file(case_hash), lambda p: p.write_text(text, encoding="utf-8"))
 
     def tables_dir(self, case_hash: str) -> Path:
