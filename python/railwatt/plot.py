@@ -90,9 +90,27 @@ def limits_v(summary: dict[str, Any]) -> dict[str, float]:
     return {}
 
 
+#: Fixed margins of a figure (inches): room for tick labels of up to six characters and an
+#: axis label on the left, the x axis's labels below, a title above, and between panels
+#: (with their own x tick labels and title where they do not share the x axis). A layout
+#: engine finds the same room by measuring every text: a third of a day's report time.
+MARGIN_LEFT_IN, MARGIN_RIGHT_IN, MARGIN_TOP_IN, MARGIN_BOTTOM_IN = 0.9, 0.45, 0.4, 0.55
+GAP_SHARED_IN, GAP_OWN_X_IN = 0.3, 0.65
+
+
 def _figure(rows: int, height_in: float = 2.6, width_in: float = 9.0, sharex: bool = True) -> tuple[Figure, list[Any]]:
-    fig = Figure(figsize=(width_in, max(height_in * rows, 2.5)), layout="constrained")
+    h = max(height_in * rows, 2.5)
+    fig = Figure(figsize=(width_in, h))
     FigureCanvasAgg(fig)
+    gap = GAP_SHARED_IN if sharex else GAP_OWN_X_IN
+    panel = (h - MARGIN_TOP_IN - MARGIN_BOTTOM_IN - (rows - 1) * gap) / rows
+    fig.subplots_adjust(
+        left=MARGIN_LEFT_IN / width_in,
+        right=1.0 - MARGIN_RIGHT_IN / width_in,
+        top=1.0 - MARGIN_TOP_IN / h,
+        bottom=MARGIN_BOTTOM_IN / h,
+        hspace=gap / panel,
+    )
     axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
 
@@ -214,7 +232,8 @@ def _of(drawn: int, total: int, band: bool = False) -> str:
 def _legend(ax: Any, max_entries: int = 12) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if 0 < len(handles) <= max_entries:
-        ax.legend(handles, labels, fontsize="small", loc="best")
+        # A fixed place: "best" tries every place against every point of every line.
+        ax.legend(handles, labels, fontsize="small", loc="upper right")
 
 
 def _empty(message: str) -> Figure:
@@ -402,9 +421,7 @@ class PlotAccessor:
         substation losses. A gap between the two bars is drawn as "difference".
         """
         e = self._r.summary.get("energy_kwh") or {}
-        fig = Figure(figsize=(9.0, 5.0), layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.subplots()
+        fig, (ax,) = _figure(1, height_in=5.0)
         colors = {k: f"C{i % 10}" for i, k in enumerate(AUDIT_SOURCES + AUDIT_SINKS)}
         totals = []
         for x, (side, keys) in enumerate((("src", AUDIT_SOURCES), ("sink", AUDIT_SINKS))):
@@ -608,4 +625,5 @@ class PlotAccessor:
             ax.set_title(text(f"track {names.get(track, track)}"), fontsize="medium")
         axes[-1].set_xlabel("position on track (m)")
         fig.suptitle(f"Voltage along the line at t = {t:g} s")
+        fig.subplots_adjust(top=1.0 - (MARGIN_TOP_IN + 0.3) / fig.get_figheight())
         return fig
