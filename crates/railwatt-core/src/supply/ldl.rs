@@ -33,16 +33,26 @@ pub(crate) struct LdlPattern {
     /// Column structure of L: rows `row_idx[col_ptr[j]..col_ptr[j+1]]` of column j, sorted.
     col_ptr: Vec<u32>,
     row_idx: Vec<u32>,
-    /// Row structure of L: for row j, the positions p (into the values) of its entries
-    /// `L[j,k]`, k < j, and their columns k.
+    /// Row structure of L: for row j, its entries `rows[row_ptr[j]..row_ptr[j+1]]`, in
+    /// the order `LdlFactor::factor` updates column j from them.
     row_ptr: Vec<u32>,
-    row_pos: Vec<u32>,
-    row_col: Vec<u32>,
+    rows: Vec<RowEntry>,
     /// Where each update of the factorisation lands, in the order `LdlFactor::factor`
     /// makes them: for row j's entry L[j,k] at p, the entries of column k below it,
-    /// `p + 1..col_ptr[k + 1]`, each subtract from this position of column j. Computed
-    /// once, so the numeric factorisation needs no dense scratch column to scatter into.
+    /// `p + 1..col_ptr[k + 1]`, each subtract from this position of column j (counted from
+    /// the column's first entry). Computed once, so the numeric factorisation needs no
+    /// dense scratch column to scatter into.
     update_pos: Vec<u32>,
+}
+
+/// One entry L[j,k] of row j: where it is, its column, and the entries of column k below
+/// it (`p + 1..below_end`), which update column j. One record, so the factorisation reads
+/// one array per entry instead of four.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowEntry {
+    p: u32,
+    k: u32,
+    below_end: u32,
 }
 
 /// The numeric half: a matrix with the pattern's structure, assembled, then factored in place.
@@ -135,30 +145,26 @@ impl LdlPattern {
         }
         let row_ptr = count.clone();
         let mut fill = count;
-        let mut row_pos = vec![0u32; row_idx.len()];
-        let mut row_col = vec![0u32; row_idx.len()];
+        let mut rows = vec![RowEntry::default(); row_idx.len()];
         for k in 0..n {
             for p in col_ptr[k]..col_ptr[k + 1] {
                 let r = row_idx[p as usize] as usize;
-                let q = fill[r] as usize;
-                row_pos[q] = p;
-                row_col[q] = k as u32;
+                rows[fill[r] as usize] = RowEntry { p, k: k as u32, below_end: col_ptr[k + 1] };
                 fill[r] += 1;
             }
         }
         let mut update_pos = Vec::new();
         for j in 0..n {
             let column_j = &row_idx[col_ptr[j] as usize..col_ptr[j + 1] as usize];
-            for q in row_ptr[j] as usize..row_ptr[j + 1] as usize {
-                let (p, k) = (row_pos[q] as usize, row_col[q] as usize);
-                for &r in &row_idx[p + 1..col_ptr[k + 1] as usize] {
+            for e in &rows[row_ptr[j] as usize..row_ptr[j + 1] as usize] {
+                for &r in &row_idx[e.p as usize + 1..e.below_end as usize] {
                     // Fill makes every later row of column k a row of column j.
                     let at = column_j.binary_search(&r).expect("symbolic fill");
-                    update_pos.push(col_ptr[j] + at as u32);
+                    update_pos.push(at as u32);
                 }
             }
         }
-        LdlPattern { n, col_ptr, row_idx, row_ptr, row_pos, row_col, update_pos }
+        LdlPattern { n, col_ptr, row_idx, row_ptr, rows, update_pos }
     }
 
     /// Number of unknowns.
@@ -227,27 +233,31 @@ impl LdlFactor {
     }
 
     /// Numeric factorisation in place (left-looking). Returns false on a vanishing pivot.
-    /// Column j accumulates its updates in place, at the positions the pattern lists.
+    /// Column j accumulates its updates in place, at the positions the pattern lists; the
+    /// columns before it, which it reads, and column j are disjoint parts of the values.
     pub(crate) fn factor(&mut self, pattern: &LdlPattern) -> bool {
-        let LdlPattern { n, col_ptr, row_ptr, row_pos, row_col, update_pos, .. } = pattern;
+        let LdlPattern { n, col_ptr, row_ptr, rows, update_pos, .. } = pattern;
         let (val, diag) = (&mut self.val, &mut self.diag);
         let mut negative = 0;
         let mut next = 0;
         for j in 0..*n {
+            let (start, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+            let (done, rest) = val.split_at_mut(start);
+            let column = &mut rest[..end - start];
             let mut d = diag[j];
             let mut scale = d.abs();
-            for q in row_ptr[j] as usize..row_ptr[j + 1] as usize {
-                let p = row_pos[q] as usize;
-                let k = row_col[q] as usize;
-                let l_jk = val[p];
-                let t = l_jk * diag[k];
+            for e in &rows[row_ptr[j] as usize..row_ptr[j + 1] as usize] {
+                let l_jk = done[e.p as usize];
+                let t = l_jk * diag[e.k as usize];
                 d -= l_jk * t;
-                scale = scale.max((l_jk * t).abs());
-                let below = p + 1..col_ptr[k + 1] as usize;
+                // As `f64::max` (a NaN term is passed over), without its branches.
+                let a = (l_jk * t).abs();
+                scale = if a > scale { a } else { scale };
+                let below = &done[e.p as usize + 1..e.below_end as usize];
                 let targets = &update_pos[next..next + below.len()];
                 next += below.len();
-                for (pp, &at) in below.zip(targets) {
-                    val[at as usize] -= val[pp] * t;
+                for (l, &at) in below.iter().zip(targets) {
+                    column[at as usize] -= l * t;
                 }
             }
             if !(d.abs() > 1e-13 * scale) || !d.is_finite() {
@@ -256,7 +266,7 @@ impl LdlFactor {
             diag[j] = d;
             negative += (d < 0.0) as u32;
             let inv = 1.0 / d;
-            for v in &mut val[col_ptr[j] as usize..col_ptr[j + 1] as usize] {
+            for v in column.iter_mut() {
                 *v *= inv;
             }
         }
@@ -267,21 +277,26 @@ impl LdlFactor {
     /// Solves L D Lᵀ x = b in place (b on input, x on output), after `factor`.
     pub(crate) fn solve(&self, pattern: &LdlPattern, x: &mut [f64]) {
         let LdlPattern { n, col_ptr, row_idx, .. } = pattern;
-        for j in 0..*n {
+        let n = *n;
+        let column = |j: usize| {
+            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+            row_idx[a..b].iter().zip(&self.val[a..b])
+        };
+        for j in 0..n {
             let xj = x[j];
             if xj != 0.0 {
-                for p in col_ptr[j] as usize..col_ptr[j + 1] as usize {
-                    x[row_idx[p] as usize] -= self.val[p] * xj;
+                for (&r, &l) in column(j) {
+                    x[r as usize] -= l * xj;
                 }
             }
         }
-        for j in 0..*n {
-            x[j] /= self.diag[j];
+        for (xj, d) in x[..n].iter_mut().zip(&self.diag) {
+            *xj /= d;
         }
-        for j in (0..*n).rev() {
+        for j in (0..n).rev() {
             let mut s = x[j];
-            for p in col_ptr[j] as usize..col_ptr[j + 1] as usize {
-                s -= self.val[p] * x[row_idx[p] as usize];
+            for (&r, &l) in column(j) {
+                s -= l * x[r as usize];
             }
             x[j] = s;
         }
