@@ -231,20 +231,19 @@ impl Network {
     }
 }
 
-/// The value of unknown `i` in `v`; 0 for the reference and unfed parts.
+/// The value of unknown `i` in `v`; 0 for the reference and unfed parts. `NONE` lies
+/// beyond every vector's end, so the one bounds check also tells it (no second branch).
 #[inline]
 pub(crate) fn pot(v: &[f64], i: u32) -> f64 {
-    if i == NONE {
-        0.0
-    } else {
-        v[i as usize]
-    }
+    debug_assert!(i == NONE || (i as usize) < v.len(), "unknown {i} of {}", v.len());
+    v.get(i as usize).copied().unwrap_or(0.0)
 }
 
-/// Adds `x` to unknown `i`'s entry of `v` (nothing for `NONE`).
+/// Adds `x` to unknown `i`'s entry of `v` (nothing for `NONE`, as in [`pot`]).
 #[inline]
 pub(crate) fn add_at(v: &mut [f64], i: u32, x: f64) {
-    if i != NONE {
-        v[i as usize] += x;
+    debug_assert!(i == NONE || (i as usize) < v.len(), "unknown {i} of {}", v.len());
+    if let Some(e) = v.get_mut(i as usize) {
+        *e += x;
     }
 }
