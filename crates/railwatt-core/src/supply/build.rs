@@ -651,7 +651,7 @@ impl Pattern {
 
     /// Slots of a span's 4×4 block: 4 diagonals, then (0,1) (0,2) (0,3) (1,2) (1,3) (2,3).
     fn block_slots(&self, v: &[u32; 4]) -> [Slot; 10] {
-        let mut sl = [Slot::None; 10];
+        let mut sl = [Slot::NONE; 10];
         for i in 0..4 {
             sl[i] = self.ldl.slot(v[i], v[i]);
         }

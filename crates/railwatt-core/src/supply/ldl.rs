@@ -13,17 +13,19 @@
 
 use std::collections::BTreeSet;
 
-/// Where a matrix entry lives in the factor's storage.
+/// Where a matrix entry lives in the factor's storage: a position of its entries (first a
+/// sink for the entries that involve a grounded or inactive unknown, then the strictly
+/// lower values, then the diagonal), and whether the value is added twice (an off-diagonal
+/// pair whose two unknowns are one, merged). A stamp is one addition, without a branch.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Slot {
-    /// The entry involves a grounded or inactive unknown: drop it.
-    None,
-    /// A diagonal entry.
-    Diag(u32),
-    /// An off-diagonal pair whose two unknowns are one (merged): add twice to the diagonal.
-    Diag2(u32),
-    /// A strictly lower entry at this position of the value array.
-    Off(u32),
+pub(crate) struct Slot {
+    at: u32,
+    twice: bool,
+}
+
+impl Slot {
+    /// An entry that is dropped (its value goes to the sink, which nothing reads).
+    pub(crate) const NONE: Slot = Slot { at: 0, twice: false };
 }
 
 /// The symbolic factorisation: the pattern of L for unknowns numbered in elimination order.
@@ -58,10 +60,11 @@ struct RowEntry {
 /// The numeric half: a matrix with the pattern's structure, assembled, then factored in place.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct LdlFactor {
-    /// Strictly lower values: A's on input, L's after `factor`.
-    val: Vec<f64>,
-    /// Diagonal: A's on input, D's after `factor`.
-    diag: Vec<f64>,
+    /// The sink, the strictly lower values and the diagonal (see [`Slot`]): A's on input,
+    /// L's and D's after `factor`.
+    entries: Vec<f64>,
+    /// Number of strictly lower values.
+    nnz: usize,
     /// Negative pivots of the last successful `factor`: the matrix's negative eigenvalues
     /// (Sylvester's law of inertia), 0 when it is positive definite.
     negative: u32,
@@ -180,24 +183,25 @@ impl LdlPattern {
     /// Slot of entry (i, j); `u32::MAX` stands for an unknown that is not in the system.
     pub(crate) fn slot(&self, i: u32, j: u32) -> Slot {
         if i == u32::MAX || j == u32::MAX {
-            return Slot::None;
+            return Slot::NONE;
         }
         if i == j {
-            return Slot::Diag(i);
+            return Slot { at: (1 + self.nnz()) as u32 + i, twice: false };
         }
         let (r, c) = if i > j { (i, j) } else { (j, i) };
         let lo = self.col_ptr[c as usize] as usize;
         let hi = self.col_ptr[c as usize + 1] as usize;
         match self.row_idx[lo..hi].binary_search(&r) {
-            Ok(k) => Slot::Off((lo + k) as u32),
+            Ok(k) => Slot { at: (1 + lo + k) as u32, twice: false },
             Err(_) => panic!("entry ({i},{j}) outside the symbolic pattern"),
         }
     }
 
-    /// Slot for an off-diagonal pair (i, j) of a symmetric stamp; merged unknowns give Diag2.
+    /// Slot for an off-diagonal pair (i, j) of a symmetric stamp; merged unknowns give
+    /// their diagonal, added twice.
     pub(crate) fn pair_slot(&self, i: u32, j: u32) -> Slot {
         if i != u32::MAX && i == j {
-            Slot::Diag2(i)
+            Slot { twice: true, ..self.slot(i, i) }
         } else {
             self.slot(i, j)
         }
@@ -207,7 +211,7 @@ impl LdlPattern {
 impl LdlFactor {
     /// Zero values for `pattern`.
     pub(crate) fn new(pattern: &LdlPattern) -> LdlFactor {
-        LdlFactor { val: vec![0.0; pattern.nnz()], diag: vec![0.0; pattern.n], negative: 0 }
+        LdlFactor { entries: vec![0.0; 1 + pattern.nnz() + pattern.n], nnz: pattern.nnz(), negative: 0 }
     }
 
     /// Number of negative pivots (eigenvalues) of the matrix last factored.
@@ -217,19 +221,18 @@ impl LdlFactor {
 
     /// Clears values before assembly.
     pub(crate) fn clear(&mut self) {
-        self.val.fill(0.0);
-        self.diag.fill(0.0);
+        self.entries.fill(0.0);
     }
 
     /// Adds `v` to the entry at `s` (the lower entry for an off-diagonal pair).
     #[inline]
     pub(crate) fn add(&mut self, s: Slot, v: f64) {
-        match s {
-            Slot::None => {}
-            Slot::Diag(i) => self.diag[i as usize] += v,
-            Slot::Diag2(i) => self.diag[i as usize] += 2.0 * v,
-            Slot::Off(p) => self.val[p as usize] += v,
-        }
+        self.entries[s.at as usize] += if s.twice { 2.0 * v } else { v };
+    }
+
+    /// The strictly lower values and the diagonal.
+    fn values(&self) -> (&[f64], &[f64]) {
+        self.entries[1..].split_at(self.nnz)
     }
 
     /// Numeric factorisation in place (left-looking). Returns false on a vanishing pivot.
@@ -237,7 +240,7 @@ impl LdlFactor {
     /// columns before it, which it reads, and column j are disjoint parts of the values.
     pub(crate) fn factor(&mut self, pattern: &LdlPattern) -> bool {
         let LdlPattern { n, col_ptr, row_ptr, rows, update_pos, .. } = pattern;
-        let (val, diag) = (&mut self.val, &mut self.diag);
+        let (val, diag) = self.entries[1..].split_at_mut(self.nnz);
         let mut negative = 0;
         let mut next = 0;
         for j in 0..*n {
@@ -278,9 +281,10 @@ impl LdlFactor {
     pub(crate) fn solve(&self, pattern: &LdlPattern, x: &mut [f64]) {
         let LdlPattern { n, col_ptr, row_idx, .. } = pattern;
         let n = *n;
+        let (val, diag) = self.values();
         let column = |j: usize| {
             let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
-            row_idx[a..b].iter().zip(&self.val[a..b])
+            row_idx[a..b].iter().zip(&val[a..b])
         };
         for j in 0..n {
             let xj = x[j];
@@ -290,7 +294,7 @@ impl LdlFactor {
                 }
             }
         }
-        for (xj, d) in x[..n].iter_mut().zip(&self.diag) {
+        for (xj, d) in x[..n].iter_mut().zip(diag) {
             *xj /= d;
         }
         for j in (0..n).rev() {
@@ -325,8 +329,8 @@ mod tests {
         for (e, &(a, b)) in edges.iter().enumerate() {
             let g = 1.0 + e as f64;
             let (na, nb) = (inv[a as usize], inv[b as usize]);
-            ldl.add(Slot::Diag(na), g);
-            ldl.add(Slot::Diag(nb), g);
+            ldl.add(pattern.slot(na, na), g);
+            ldl.add(pattern.slot(nb, nb), g);
             ldl.add(pattern.pair_slot(na, nb), -g);
             dense[a as usize][a as usize] += g;
             dense[b as usize][b as usize] += g;
@@ -334,7 +338,7 @@ mod tests {
             dense[b as usize][a as usize] -= g;
         }
         for i in 0..n {
-            ldl.add(Slot::Diag(inv[i]), 0.5);
+            ldl.add(pattern.slot(inv[i], inv[i]), 0.5);
             dense[i][i] += 0.5;
         }
         assert!(ldl.factor(&pattern));

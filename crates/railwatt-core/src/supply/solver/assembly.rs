@@ -7,7 +7,7 @@
 //! exactly (its two potentials collapse to one unknown with an offset); at a fixed point it
 //! is an augmented stamp plus a bordered system solved through a small Schur complement.
 
-use super::super::ldl::{LdlFactor, Slot};
+use super::super::ldl::LdlFactor;
 use super::super::network::{add_at, pot, Ideal, Network};
 use super::workspace::{Elimination, Group, Workspace};
 use super::Stop;
@@ -36,7 +36,7 @@ impl Workspace {
         self.assemble_fixed(net, factor);
         if self.shift_s > 0.0 {
             for i in 0..net.pattern.len() {
-                factor.add(Slot::Diag(i as u32), self.shift_s);
+                factor.add(net.pattern.slot(i as u32, i as u32), self.shift_s);
             }
         }
         if net.earthed {
