@@ -119,7 +119,7 @@ def test_windows_table_matches_pandas_rolling(rated_run: Results) -> None:
     conductors = rated_run.summary["evaluations"]["conductors"]
     assert conductors, "sections and links are evaluated"
     cw = windows[windows["conductor"] == 1]
-    peak = cw["element"].map(lambda c: conductors[c]["peak_current_a"])
+    peak = cw["element"].astype(str).map(lambda c: conductors[c]["peak_current_a"])
     assert (cw["rms_current_a"] <= peak * (1 + 1e-12) + 1e-9).all()
 
 

@@ -120,10 +120,11 @@ def test_interrupted_write_keeps_old_results(tmp_path: Path, monkeypatch: pytest
     make_results().write(out)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
 
-    def interrupted(self: pd.DataFrame, *args: object, **kwargs: object) -> None:
+    def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pd.DataFrame, "to_parquet", interrupted)
+    # Interrupted while the tables are written, on the thread that writes them.
+    monkeypatch.setattr(railwatt.results.pq, "write_table", interrupted)
     with pytest.raises(KeyboardInterrupt):
         make_results(storage=True).write(out)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -33,7 +33,8 @@ def test_trivial_track_changes_at_160_and_340_s(trivial):
     assert v.loc[v.track == "t3", "time_s"].min() == 340
     np.testing.assert_allclose(v.path_m, 20.0 * v.time_s)
     # s is local to the track: S minus the pass-over point {0, 3200, 6800}.
-    offset = v.track.map({"t5": 0.0, "t2": 3200.0, "t3": 6800.0})
+    # (Id columns are categoricals: `.map` maps their categories, so map the text.)
+    offset = v.track.astype(str).map({"t5": 0.0, "t2": 3200.0, "t3": 6800.0})
     np.testing.assert_allclose(v.s_m, v.path_m - offset)
     assert list(v.leg.unique()) == [0, 1, 2]
 

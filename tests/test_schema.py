@@ -22,7 +22,8 @@ def test_a_run_has_every_declared_column_in_order_with_its_kind():
     for c in schema.schema()["vehicles"]:
         col = res.vehicles[c["name"]]
         if c["kind"] == "id":
-            assert pd.api.types.is_string_dtype(col) or col.dtype == object
+            assert isinstance(col.dtype, pd.CategoricalDtype)
+            assert pd.api.types.is_string_dtype(col.dtype.categories)
         elif c["kind"] == "count":
             assert col.dtype.kind == "i"
         else:

@@ -23,12 +23,15 @@ from __future__ import annotations
 import json
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from railwatt import outdir, schema
 from railwatt.errors import InputError
@@ -73,12 +76,22 @@ def _check_table(df: pd.DataFrame, columns: list[str], what: str) -> pd.DataFram
     out = df.copy(deep=not _copy_on_write())
     for c in columns:
         if c in TEXT_COLUMNS:
-            out[c] = out[c].astype(str)
+            out[c] = _as_ids(out[c])
         elif c in COUNT_COLUMNS:
             out[c] = out[c].astype("int64")
         else:
             out[c] = out[c].astype("float64")
     return out
+
+
+def _as_ids(column: pd.Series) -> pd.Series:
+    """An id column as a categorical of text: kept where it is one (a run's tables, tables
+    read back), made from its values as text otherwise. Its categories are sorted, so that
+    it sorts and groups as the text does, and it compares equal to strings."""
+    dtype = column.dtype
+    if isinstance(dtype, pd.CategoricalDtype) and pd.api.types.is_string_dtype(dtype.categories):
+        return column
+    return column.astype(str).astype("category")
 
 
 def _check_timetable(df: pd.DataFrame) -> pd.DataFrame:
@@ -206,31 +219,42 @@ class Results:
         _refuse_foreign(target)
         with outdir.WorkFolder(target) as work:
             tmp = work.path
-            self.vehicles.to_parquet(tmp / "vehicles.parquet", index=False)
-            self.substations.to_parquet(tmp / "substations.parquet", index=False)
-            if self.storage is not None:
-                self.storage.to_parquet(tmp / "storage.parquet", index=False)
-            if self.windows is not None:
-                self.windows.to_parquet(tmp / "windows.parquet", index=False)
-            if self.timetable is not None:
-                self.timetable.to_parquet(tmp / "timetable.parquet", index=False)
-            if self.rail_potential is not None:
-                self.rail_potential.to_parquet(tmp / "rail_potential.parquet", index=False)
-            if csv:
-                self.vehicles.to_csv(tmp / "vehicles.csv", index=False)
-                self.substations.to_csv(tmp / "substations.csv", index=False)
-                if self.storage is not None:
-                    self.storage.to_csv(tmp / "storage.csv", index=False)
-                if self.timetable is not None:
-                    self.timetable.to_csv(tmp / "timetable.csv", index=False)
-                if self.rail_potential is not None:
-                    self.rail_potential.to_csv(tmp / "rail_potential.csv", index=False)
-            _write_json(tmp / "summary.json", self.summary)
-            _write_json(tmp / "network.json", self.network)
-            write_report(self, tmp / "report.html")
+            # The Parquet files are written on a second thread (pyarrow releases the GIL)
+            # while the report is drawn; leaving the block waits for it, also on an error.
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="railwatt-parquet") as pool:
+                written = pool.submit(_write_parquet, self._parquet_tables(), tmp)
+                if csv:
+                    self._write_csv(tmp)
+                _write_json(tmp / "summary.json", self.summary)
+                _write_json(tmp / "network.json", self.network)
+                write_report(self, tmp / "report.html")
+                written.result()
             # Checked again where it counts: another process may have written meanwhile.
             work.put_in_place(check=lambda: _refuse_foreign(target))
         return target
+
+    def _parquet_tables(self) -> dict[str, pa.Table]:
+        """Each table as an Arrow table by its file name: the frames' own buffers, id
+        columns as dictionary arrays over their categories."""
+        frames = {
+            "vehicles.parquet": self.vehicles,
+            "substations.parquet": self.substations,
+            "storage.parquet": self.storage,
+            "windows.parquet": self.windows,
+            "timetable.parquet": self.timetable,
+            "rail_potential.parquet": self.rail_potential,
+        }
+        return {name: pa.Table.from_pandas(df, preserve_index=False) for name, df in frames.items() if df is not None}
+
+    def _write_csv(self, folder: Path) -> None:
+        self.vehicles.to_csv(folder / "vehicles.csv", index=False)
+        self.substations.to_csv(folder / "substations.csv", index=False)
+        if self.storage is not None:
+            self.storage.to_csv(folder / "storage.csv", index=False)
+        if self.timetable is not None:
+            self.timetable.to_csv(folder / "timetable.csv", index=False)
+        if self.rail_potential is not None:
+            self.rail_potential.to_csv(folder / "rail_potential.csv", index=False)
 
     @classmethod
     def read(cls, dir: str | os.PathLike[str]) -> Results:
@@ -253,6 +277,12 @@ class Results:
         rail_file = d / "rail_potential.parquet"
         rail_potential = pd.read_parquet(rail_file) if rail_file.is_file() else None
         return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential)
+
+
+def _write_parquet(tables: dict[str, pa.Table], folder: Path) -> None:
+    """Write each Arrow table to its Parquet file in ``folder``."""
+    for name, table in tables.items():
+        pq.write_table(table, folder / name)
 
 
 def _write_json(path: Path, data: Any) -> None:

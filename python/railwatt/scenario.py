@@ -8,11 +8,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-import pandas as pd
-from numpy.typing import NDArray
-
-from railwatt import _core, schema
+from railwatt import _core
 
 if TYPE_CHECKING:
     from railwatt.results import Results
@@ -79,6 +75,8 @@ class Scenario:
 def _results(raw: _core._RunOutput, started: float) -> Results:
     """The kernel's output as :class:`railwatt.results.Results`."""
     from railwatt.results import Results
+    from railwatt.frames import frame as _frame
+    from railwatt.frames import timetable_frame as _timetable_frame
 
     ids = {
         "vehicle_ids": raw["vehicle_ids"],
@@ -107,37 +105,3 @@ def _results(raw: _core._RunOutput, started: float) -> Results:
         timetable=timetable,
         rail_potential=rail_potential,
     )
-
-
-def _timetable_frame(columns: dict[str, list[Any]]) -> pd.DataFrame:
-    """The timetable table in table order: ids as text, times nullable (null where the
-    timetable has none or the run did not get there)."""
-    data: dict[str, Any] = {}
-    for c in schema.schema()["timetable"]:
-        name = c["name"]
-        if c["kind"] == "id":
-            data[name] = pd.Series(columns[name], dtype=str)
-        else:
-            data[name] = pd.array(columns[name], dtype="Float64")
-    return pd.DataFrame(data)
-
-
-def _frame(table: str, columns: dict[str, NDArray[Any]], ids: dict[str, list[str]]) -> pd.DataFrame:
-    """Turn the kernel's columns of ``table`` into a DataFrame in table order (see
-    :mod:`railwatt.schema`): id columns from their integer codes into ``ids``, derived
-    columns summed."""
-    data: dict[str, Any] = {}
-    for c in schema.schema()[table]:
-        name, kind = c["name"], c["kind"]
-        if kind == "id":
-            codes = columns[name + "_index"].astype(np.int32)
-            data[name] = pd.Categorical.from_codes(codes, categories=ids[c["ids"]]).astype(str)
-        elif kind == "count":
-            data[name] = columns[name].astype(np.int64)
-        elif kind == "sum":
-            data[name] = sum((columns[part] for part in c["of"][1:]), columns[c["of"][0]])
-        else:
-            data[name] = columns[name]
-    # The FMU vehicles' own columns (docs/fmu.md), after the schema's.
-    data.update({name: v for name, v in columns.items() if name.startswith("fmu_")})
-    return pd.DataFrame(data)

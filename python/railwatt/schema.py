@@ -41,6 +41,9 @@ def markdown() -> str:
         "Generated from the kernel's column declarations (`crates/railwatt-core/src/record/columns.rs`)",
         "by `python -m railwatt.schema`; a test checks that this file is current.",
         "Each table has one row per element and recorded step (`record_every`).",
+        "Id columns (the timetable's are text) are pandas categoricals of their text, dictionary-encoded",
+        "in Parquet: they compare equal to strings and sort and group as text; `.map` maps their",
+        "categories (`.astype(str)` gives text).",
     ]
     files = {
         "vehicles": "vehicles.parquet",
