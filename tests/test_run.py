@@ -362,3 +362,45 @@ def test_unwritable_results_folder_exits_2(run_cli, tmp_path):
     )
     assert code == 2
     assert "Traceback" not in stderr
+
+
+def test_ctrl_c_during_a_run_stops_it_at_the_next_progress_call(tmp_path):
+    """The run releases the GIL between progress calls and looks for Ctrl-C at each: a
+    SIGINT that arrives while the kernel runs (sent by another thread after the third call)
+    stops the run at a following call, not at its end."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import threading
+
+    from conftest import ROOT
+
+    gen = ROOT / "benches" / "gen_double_track.py"
+    subprocess.run(
+        [sys.executable, str(gen), "--out-dir", str(tmp_path), "--hours", "1"], check=True, capture_output=True
+    )
+    handle = railwatt.Scenario.load(tmp_path / "scenario.toml")._handle
+    seen: list[float] = []
+    third, ended = threading.Event(), threading.Event()
+
+    def send() -> None:
+        if third.wait(60) and not ended.is_set():
+            os.kill(os.getpid(), signal.SIGINT)
+
+    sender = threading.Thread(target=send)
+    sender.start()
+
+    def progress(fraction: float) -> None:
+        seen.append(fraction)
+        if len(seen) == 3:
+            third.set()
+
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            handle.run(progress)
+    finally:
+        ended.set()
+        third.set()
+        sender.join()
+    assert 3 <= len(seen) <= 5 and seen[-1] < 0.5, seen

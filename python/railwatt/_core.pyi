@@ -65,8 +65,9 @@ class Infrastructure:
     def __new__(cls, data: bytes, label: str) -> Infrastructure: ...
 
 class _RunOutput(TypedDict):
-    # Columns by name (numpy arrays of one length per table); `<table>_index` and
-    # `track_index` are integer codes into the id lists.
+    # Columns by name (numpy arrays of one length per table, each owning the kernel's
+    # vector: nothing is copied); `<table>_index` and `track_index` are integer codes
+    # into the id lists.
     vehicles: dict[str, NDArray[Any]]
     substations: dict[str, NDArray[Any]]
     storage: dict[str, NDArray[Any]]
@@ -106,8 +107,9 @@ class Simulation:
         progress: Callable[[float], object] | None = None,
         storage_hook: Callable[[dict[str, Any]], float] | None = None,
     ) -> _RunOutput:
-        """Run it; `progress(fraction)` is called now and then. Without `progress` and
-        `storage_hook` the run releases the GIL (and does not see Ctrl-C)."""
+        """Run it; `progress(fraction)` is called now and then. Without `storage_hook` the
+        run releases the GIL, taken back only to call `progress` and see Ctrl-C (without
+        `progress` either, Ctrl-C is not seen)."""
 
 __all__ = [
     "__version__",

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -64,6 +65,19 @@ def _place_text(place: dict[str, str]) -> str:
     return f"{kind} {place['id']}{given}"
 
 
+def _import_writers() -> None:
+    """Import what makes and writes the results (pandas, pyarrow's Parquet writer,
+    matplotlib and the report): on a second thread while the simulation, which releases
+    the GIL, runs on the first."""
+    try:
+        import pyarrow.parquet  # noqa: F401
+
+        import railwatt.frames  # noqa: F401
+        import railwatt.report  # noqa: F401
+    except Exception:
+        pass  # the same import fails again where it is needed, and says why there
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from railwatt.outdir import clean_beside
     from railwatt.scenario import Scenario
@@ -71,6 +85,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = Scenario.load(args.scenario)
     # Before the run, so that results a killed run moved aside are back even if this one fails.
     clean_beside(Path(args.out))
+    imports = threading.Thread(target=_import_writers, name="railwatt-imports", daemon=True)
+    imports.start()
     try:
         results = scenario.run(progress=not args.quiet)
     except RailwattError as e:
@@ -86,6 +102,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"railwatt: the results up to t = {partial.summary['failure']['time_s']:g} s are in {out}", file=sys.stderr
         )
         return EXIT_INPUT
+    finally:
+        imports.join()
     out = results.write(args.out, csv=args.csv)
     if not args.quiet:
         print(terminal_safe(summary_text(results.summary)))

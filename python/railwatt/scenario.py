@@ -74,9 +74,8 @@ class Scenario:
 
 def _results(raw: _core._RunOutput, started: float) -> Results:
     """The kernel's output as :class:`railwatt.results.Results`."""
+    from railwatt.frames import frame, timetable_frame
     from railwatt.results import Results
-    from railwatt.frames import frame as _frame
-    from railwatt.frames import timetable_frame as _timetable_frame
 
     ids = {
         "vehicle_ids": raw["vehicle_ids"],
@@ -85,16 +84,16 @@ def _results(raw: _core._RunOutput, started: float) -> Results:
         "storage_ids": raw["storage_ids"],
         "window_element_ids": raw["window_element_ids"],
     }
-    vehicles = _frame("vehicles", raw["vehicles"], ids)
-    substations = _frame("substations", raw["substations"], ids)
-    storage = _frame("storage", raw["storage"], ids) if raw["storage_ids"] else None
-    windows = _frame("windows", raw["windows"], ids) if raw["window_element_ids"] else None
+    vehicles = frame("vehicles", raw["vehicles"], ids)
+    substations = frame("substations", raw["substations"], ids)
+    storage = frame("storage", raw["storage"], ids) if raw["storage_ids"] else None
+    windows = frame("windows", raw["windows"], ids) if raw["window_element_ids"] else None
     summary = json.loads(raw["summary_json"])
     summary["run_time_s"] = time.perf_counter() - started
     network = json.loads(raw["network_json"])
-    timetable = _timetable_frame(raw["timetable"]) if raw["timetable"]["train"] else None
+    timetable = timetable_frame(raw["timetable"]) if raw["timetable"]["train"] else None
     rail = raw["rail_potential"]
-    rail_potential = _frame("rail_potential", rail, ids) if len(rail["s_m"]) else None
+    rail_potential = frame("rail_potential", rail, ids) if len(rail["s_m"]) else None
     return Results(
         vehicles=vehicles,
         substations=substations,

@@ -184,10 +184,10 @@ impl Simulation {
         self.inner.planned_steps()
     }
 
-    /// Run it; `progress(fraction)` is called now and then (without it and without a hook
-    /// the run releases the GIL, and Ctrl-C is not seen). Returns a dict of columns
+    /// Run it; `progress(fraction)` is called now and then. Returns a dict of columns
     /// (numpy arrays: vehicles, substations, wayside storage), the id lists, and the
-    /// summary and network as JSON text.
+    /// summary and network as JSON text. Without a storage hook the run releases the GIL
+    /// and takes it back only to call `progress` and to look for Ctrl-C.
     #[pyo3(signature = (progress=None, storage_hook=None))]
     fn run<'py>(
         &self,
@@ -197,64 +197,99 @@ impl Simulation {
     ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         // Each run starts from the model as built: a scenario can be run again.
         let mut sim = self.inner.clone();
-        let interrupted: std::cell::RefCell<Option<PyErr>> = std::cell::RefCell::new(None);
-        let mut callback = |fraction: f64| -> bool {
-            if let Err(e) = py.check_signals() {
-                *interrupted.borrow_mut() = Some(e);
-                return false;
-            }
-            if let Some(cb) = &progress {
-                if let Err(e) = cb.call1(py, (fraction,)) {
-                    *interrupted.borrow_mut() = Some(e);
-                    return false;
-                }
-            }
-            true
-        };
-        let ids: Vec<String> = sim.runs.iter().map(|r| r.id.clone()).collect();
-        let mut hook = |q: &railwatt_core::kernel::HookInputs| -> Option<f64> {
-            let cb = storage_hook.as_ref()?;
-            let call = || -> PyResult<f64> {
-                let state = pyo3::types::PyDict::new(py);
-                state.set_item("vehicle", &ids[q.run])?;
-                state.set_item("time_s", q.time_s)?;
-                state.set_item("soc", q.soc)?;
-                state.set_item("demand_w", q.demand_w)?;
-                state.set_item("speed_mps", q.speed_mps)?;
-                state.set_item("path_m", q.path_m)?;
-                state.set_item("max_discharge_w", q.max_discharge_w)?;
-                state.set_item("max_charge_w", q.max_charge_w)?;
-                cb.call1(py, (state,))?.extract::<f64>(py)
-            };
-            match call() {
-                Ok(power_w) => Some(power_w),
-                Err(e) => {
-                    *interrupted.borrow_mut() = Some(e);
-                    None
-                }
-            }
-        };
-        let result = if storage_hook.is_some() {
-            sim.run_with_hook(&mut callback, Some(&mut hook))
-        } else if progress.is_none() {
+        let (result, stopped) = match (&storage_hook, &progress) {
+            (Some(hook), _) => run_with_hook(py, &mut sim, progress.as_ref(), hook),
+            (None, Some(cb)) => run_released(py, &mut sim, cb),
             // Nothing to call back: the run lets other Python threads go on meanwhile (a
             // Dask worker's event loop answers its scheduler during a long case).
-            py.allow_threads(move || sim.run(&mut |_| true))
-        } else {
-            sim.run(&mut callback)
+            (None, None) => (py.allow_threads(|| sim.run(&mut |_| true)), None),
         };
         // A failure in Python (the hook raised, Ctrl-C) is that error; the kernel's own
         // is mapped. Either carries the results up to the failing step, when there are any.
-        let (error, partial) = match result {
+        let RunError { error, partial } = match result {
             Ok(out) => return output_dict(py, out),
-            Err(RunError { error, partial }) => (error, partial),
+            Err(e) => e,
         };
-        let err = interrupted.borrow_mut().take().unwrap_or_else(|| to_py(py, error));
+        let err = stopped.unwrap_or_else(|| to_py(py, error));
         if let Some(out) = partial {
             err.value(py).setattr("partial", output_dict(py, *out)?)?;
         }
         Err(err)
     }
+}
+
+/// A run's result, and the Python error that stopped it, if one did.
+type Ran = (Result<Output, RunError>, Option<PyErr>);
+
+/// Look for Ctrl-C, then tell `progress`; an error says to stop.
+fn ask(py: Python<'_>, progress: Option<&PyObject>, fraction: f64) -> PyResult<()> {
+    py.check_signals()?;
+    if let Some(cb) = progress {
+        cb.call1(py, (fraction,))?;
+    }
+    Ok(())
+}
+
+/// Run with the GIL released, taken back only to call `progress` (every few hundred
+/// steps): other Python threads go on meanwhile, such as the command's imports of what
+/// writes the results.
+fn run_released(py: Python<'_>, sim: &mut railwatt_core::build::Simulation, progress: &PyObject) -> Ran {
+    let stopped: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
+    let result = py.allow_threads(|| {
+        sim.run(&mut |fraction| {
+            Python::with_gil(|py| match ask(py, Some(progress), fraction) {
+                Ok(()) => true,
+                Err(e) => {
+                    *stopped.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                    false
+                }
+            })
+        })
+    });
+    (result, stopped.into_inner().unwrap_or_else(|p| p.into_inner()))
+}
+
+/// Run with the GIL held: the storage hook is called for every custom store every step.
+fn run_with_hook(
+    py: Python<'_>,
+    sim: &mut railwatt_core::build::Simulation,
+    progress: Option<&PyObject>,
+    storage_hook: &PyObject,
+) -> Ran {
+    let stopped: std::cell::RefCell<Option<PyErr>> = std::cell::RefCell::new(None);
+    let mut callback = |fraction: f64| -> bool {
+        match ask(py, progress, fraction) {
+            Ok(()) => true,
+            Err(e) => {
+                *stopped.borrow_mut() = Some(e);
+                false
+            }
+        }
+    };
+    let ids: Vec<String> = sim.runs.iter().map(|r| r.id.clone()).collect();
+    let mut hook = |q: &railwatt_core::kernel::HookInputs| -> Option<f64> {
+        let call = || -> PyResult<f64> {
+            let state = pyo3::types::PyDict::new(py);
+            state.set_item("vehicle", &ids[q.run])?;
+            state.set_item("time_s", q.time_s)?;
+            state.set_item("soc", q.soc)?;
+            state.set_item("demand_w", q.demand_w)?;
+            state.set_item("speed_mps", q.speed_mps)?;
+            state.set_item("path_m", q.path_m)?;
+            state.set_item("max_discharge_w", q.max_discharge_w)?;
+            state.set_item("max_charge_w", q.max_charge_w)?;
+            storage_hook.call1(py, (state,))?.extract::<f64>(py)
+        };
+        match call() {
+            Ok(power_w) => Some(power_w),
+            Err(e) => {
+                *stopped.borrow_mut() = Some(e);
+                None
+            }
+        }
+    };
+    let result = sim.run_with_hook(&mut callback, Some(&mut hook));
+    (result, stopped.into_inner())
 }
 
 /// A run's output as the dict `railwatt.scenario` reads: columns by kernel name (numpy
