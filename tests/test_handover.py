@@ -15,7 +15,7 @@ import pytest
 
 from railwatt import schema
 from railwatt.frames import id_categorical
-from railwatt.results import Results
+from railwatt.results import Results, arrow_table
 from railwatt.scenario import Scenario, _results
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,7 +33,7 @@ def _address(array: np.ndarray) -> int:
 
 def test_float_columns_are_the_kernels_arrays_in_the_table_and_in_arrow(run: tuple[Any, Results]) -> None:
     raw, res = run
-    arrow = res._parquet_tables()["vehicles.parquet"]
+    arrow = arrow_table(res.vehicles)
     floats = [c["name"] for c in schema.schema()["vehicles"] if c["kind"] == "float"]
     for name in floats:
         kernel = raw["vehicles"][name]

@@ -222,7 +222,7 @@ class Results:
             # The Parquet files are written on a second thread (pyarrow releases the GIL)
             # while the report is drawn; leaving the block waits for it, also on an error.
             with ThreadPoolExecutor(max_workers=1, thread_name_prefix="railwatt-parquet") as pool:
-                written = pool.submit(_write_parquet, self._parquet_tables(), tmp)
+                written = pool.submit(_write_parquet, self._parquet_frames(), tmp)
                 if csv:
                     self._write_csv(tmp)
                 _write_json(tmp / "summary.json", self.summary)
@@ -233,9 +233,8 @@ class Results:
             work.put_in_place(check=lambda: _refuse_foreign(target))
         return target
 
-    def _parquet_tables(self) -> dict[str, pa.Table]:
-        """Each table as an Arrow table by its file name: the frames' own buffers, id
-        columns as dictionary arrays over their categories."""
+    def _parquet_frames(self) -> dict[str, pd.DataFrame]:
+        """Each table by the name of its Parquet file."""
         frames = {
             "vehicles.parquet": self.vehicles,
             "substations.parquet": self.substations,
@@ -244,7 +243,7 @@ class Results:
             "timetable.parquet": self.timetable,
             "rail_potential.parquet": self.rail_potential,
         }
-        return {name: pa.Table.from_pandas(df, preserve_index=False) for name, df in frames.items() if df is not None}
+        return {name: df for name, df in frames.items() if df is not None}
 
     def _write_csv(self, folder: Path) -> None:
         self.vehicles.to_csv(folder / "vehicles.csv", index=False)
@@ -279,10 +278,16 @@ class Results:
         return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential)
 
 
-def _write_parquet(tables: dict[str, pa.Table], folder: Path) -> None:
-    """Write each Arrow table to its Parquet file in ``folder``."""
-    for name, table in tables.items():
-        pq.write_table(table, folder / name)
+def arrow_table(df: pd.DataFrame) -> pa.Table:
+    """A table as Arrow arrays over the frame's own buffers (nothing is copied), id columns
+    as dictionary arrays over their categories."""
+    return pa.Table.from_pandas(df, preserve_index=False)
+
+
+def _write_parquet(frames: dict[str, pd.DataFrame], folder: Path) -> None:
+    """Write each table to its Parquet file in ``folder`` (it only reads the frames)."""
+    for name, df in frames.items():
+        pq.write_table(arrow_table(df), folder / name)
 
 
 def _write_json(path: Path, data: Any) -> None:
