@@ -143,6 +143,8 @@ bench: build $(BENCH_GEN)/railml2-big.railml $(BENCH_GEN)/double-track/scenario.
 	$(PY) benches/bench_study.py $(BENCH_GEN)/double-track-2h
 	@echo "== 5. FMU vehicles: the same day, every tram's energy system an FMU (docs/fmu.md)"
 	$(BENCH_RUN) bench_sim -- $(BENCH_GEN)/double-track-fmu/scenario.toml
+	@echo "== 6. the whole command: railwatt run of the recorded day, and its phases (goal <= 4.5 s, <= 0.6 GB)"
+	$(PY) benches/bench_command.py $(BENCH_GEN)/double-track/scenario.toml
 
 clean:
 	rm -rf target $(VENV)
