@@ -2,13 +2,16 @@
 whole command"): first the command itself (wall time, CPU time and peak resident memory of
 the process), then its phases one after the other in one process, each with its CPU time
 and the peak resident memory reached by its end: the imports, the simulation, the hand-over
-of the kernel's columns into the tables, the Parquet files and the report.
+of the kernel's columns into the tables, the Parquet files and the report. Last, a digest
+of the values of each Parquet table the command wrote (ids as text, floats by their bytes):
+the same before and after a change that leaves the results alone.
 
     python benches/bench_command.py benches/generated/double-track/scenario.toml
 """
 
 from __future__ import annotations
 
+import hashlib
 import resource
 import subprocess
 import sys
@@ -78,11 +81,30 @@ def phases(scenario: str, out: Path) -> None:
     print("phases (CPU time): " + ", ".join(figures))
 
 
+def digests(folder: Path) -> None:
+    """A digest of each Parquet table's values in ``folder``."""
+    import pandas as pd
+
+    for path in sorted(folder.glob("*.parquet")):
+        df = pd.read_parquet(path)
+        h = hashlib.sha256()
+        for name in df.columns:
+            col = df[name]
+            h.update(name.encode())
+            if pd.api.types.is_numeric_dtype(col.dtype) and not isinstance(col.dtype, pd.CategoricalDtype):
+                h.update(str(col.dtype).encode())
+                h.update(col.to_numpy().tobytes())
+            else:
+                h.update("\x00".join(col.astype(str).tolist()).encode())
+        print(f"{path.name}: {len(df)} rows, digest {h.hexdigest()[:16]}")
+
+
 def main() -> None:
     scenario = sys.argv[1]
     with tempfile.TemporaryDirectory() as tmp:
         whole_command(scenario, Path(tmp) / "run")
         phases(scenario, Path(tmp) / "phases")
+        digests(Path(tmp) / "run")
 
 
 if __name__ == "__main__":
