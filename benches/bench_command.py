@@ -62,7 +62,7 @@ def phases(scenario: str, out: Path) -> None:
     import pyarrow.parquet as pq
 
     from railwatt.report import write_report
-    from railwatt.results import arrow_table
+    from railwatt.results import PARQUET_ROW_GROUP_ROWS, arrow_table
     from railwatt.scenario import Scenario, _results
 
     handle = Scenario.load(scenario)._handle
@@ -74,7 +74,7 @@ def phases(scenario: str, out: Path) -> None:
     def parquet() -> None:
         for name, df in tables.items():
             if df is not None:
-                pq.write_table(arrow_table(df), out / f"{name}.parquet")
+                pq.write_table(arrow_table(df), out / f"{name}.parquet", row_group_size=PARQUET_ROW_GROUP_ROWS)
 
     phase("Parquet", parquet)
     phase("report", lambda: write_report(res, out / "report.html"))

@@ -278,6 +278,13 @@ class Results:
         return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential)
 
 
+#: Rows per Parquet row group. The writer holds a row group's encoded columns until it is
+#: written: 2**17 rows instead of pyarrow's 2**20 take the recorded day's `railwatt run`
+#: from 0.75 to 0.69 GB at its peak, and its tables from 70.2 to 68.4 MB (a dictionary
+#: per row group fits more columns' values; fewer rows per group would make them larger).
+PARQUET_ROW_GROUP_ROWS = 2**17
+
+
 def arrow_table(df: pd.DataFrame) -> pa.Table:
     """A table as Arrow arrays over the frame's own buffers (nothing is copied), id columns
     as dictionary arrays over their categories."""
@@ -287,7 +294,7 @@ def arrow_table(df: pd.DataFrame) -> pa.Table:
 def _write_parquet(frames: dict[str, pd.DataFrame], folder: Path) -> None:
     """Write each table to its Parquet file in ``folder`` (it only reads the frames)."""
     for name, df in frames.items():
-        pq.write_table(arrow_table(df), folder / name)
+        pq.write_table(arrow_table(df), folder / name, row_group_size=PARQUET_ROW_GROUP_ROWS)
 
 
 def _write_json(path: Path, data: Any) -> None:
