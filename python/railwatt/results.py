@@ -280,7 +280,7 @@ class Results:
 
 #: Rows per Parquet row group. The writer holds a row group's encoded columns until it is
 #: written: 2**17 rows instead of pyarrow's 2**20 take the recorded day's `railwatt run`
-#: from 0.75 to 0.69 GB at its peak, and its tables from 70.2 to 68.4 MB (a dictionary
+#: from 0.73 to 0.68 GB at its peak, and its tables from 70.2 to 68.4 MB (a dictionary
 #: per row group fits more columns' values; fewer rows per group would make them larger).
 PARQUET_ROW_GROUP_ROWS = 2**17
 
