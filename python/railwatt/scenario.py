@@ -8,11 +8,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-import pandas as pd
-from numpy.typing import NDArray
-
-from railwatt import _core, schema
+from railwatt import _core
 
 if TYPE_CHECKING:
     from railwatt.results import Results
@@ -78,6 +74,7 @@ class Scenario:
 
 def _results(raw: _core._RunOutput, started: float) -> Results:
     """The kernel's output as :class:`railwatt.results.Results`."""
+    from railwatt.frames import frame, timetable_frame
     from railwatt.results import Results
 
     ids = {
@@ -87,18 +84,18 @@ def _results(raw: _core._RunOutput, started: float) -> Results:
         "storage_ids": raw["storage_ids"],
         "window_element_ids": raw["window_element_ids"],
     }
-    vehicles = _frame("vehicles", raw["vehicles"], ids)
-    substations = _frame("substations", raw["substations"], ids)
-    storage = _frame("storage", raw["storage"], ids) if raw["storage_ids"] else None
-    windows = _frame("windows", raw["windows"], ids) if raw["window_element_ids"] else None
+    vehicles = frame("vehicles", raw["vehicles"], ids)
+    substations = frame("substations", raw["substations"], ids)
+    storage = frame("storage", raw["storage"], ids) if raw["storage_ids"] else None
+    windows = frame("windows", raw["windows"], ids) if raw["window_element_ids"] else None
     summary = json.loads(raw["summary_json"])
     summary["run_time_s"] = time.perf_counter() - started
     network = json.loads(raw["network_json"])
-    timetable = _timetable_frame(raw["timetable"]) if raw["timetable"]["train"] else None
+    timetable = timetable_frame(raw["timetable"]) if raw["timetable"]["train"] else None
     rail = raw["rail_potential"]
-    rail_potential = _frame("rail_potential", rail, ids) if len(rail["s_m"]) else None
+    rail_potential = frame("rail_potential", rail, ids) if len(rail["s_m"]) else None
     stray = raw["stray_current"]
-    stray_current = _frame("stray_current", stray, ids) if len(stray["time_s"]) else None
+    stray_current = frame("stray_current", stray, ids) if len(stray["time_s"]) else None
     return Results(
         vehicles=vehicles,
         substations=substations,
@@ -110,37 +107,3 @@ def _results(raw: _core._RunOutput, started: float) -> Results:
         rail_potential=rail_potential,
         stray_current=stray_current,
     )
-
-
-def _timetable_frame(columns: dict[str, list[Any]]) -> pd.DataFrame:
-    """The timetable table in table order: ids as text, times nullable (null where the
-    timetable has none or the run did not get there)."""
-    data: dict[str, Any] = {}
-    for c in schema.schema()["timetable"]:
-        name = c["name"]
-        if c["kind"] == "id":
-            data[name] = pd.Series(columns[name], dtype=str)
-        else:
-            data[name] = pd.array(columns[name], dtype="Float64")
-    return pd.DataFrame(data)
-
-
-def _frame(table: str, columns: dict[str, NDArray[Any]], ids: dict[str, list[str]]) -> pd.DataFrame:
-    """Turn the kernel's columns of ``table`` into a DataFrame in table order (see
-    :mod:`railwatt.schema`): id columns from their integer codes into ``ids``, derived
-    columns summed."""
-    data: dict[str, Any] = {}
-    for c in schema.schema()[table]:
-        name, kind = c["name"], c["kind"]
-        if kind == "id":
-            codes = columns[name + "_index"].astype(np.int32)
-            data[name] = pd.Categorical.from_codes(codes, categories=ids[c["ids"]]).astype(str)
-        elif kind == "count":
-            data[name] = columns[name].astype(np.int64)
-        elif kind == "sum":
-            data[name] = sum((columns[part] for part in c["of"][1:]), columns[c["of"][0]])
-        else:
-            data[name] = columns[name]
-    # The FMU vehicles' own columns (docs/fmu.md), after the schema's.
-    data.update({name: v for name, v in columns.items() if name.startswith("fmu_")})
-    return pd.DataFrame(data)
