@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -109,19 +110,30 @@ def test_kills_during_the_write_leave_whole_results_and_the_next_run_cleans(tmp_
     print(f"\n{killed} of {KILLS} kills during the write; {left} left a folder; the last run removed {len(debris)}")
 
 
+#: Races started until the two writes overlap.
+RACE_TRIES = 5
+
+
 def test_two_runs_racing_for_one_out(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    for _ in range(2):  # first into no folder, then over existing results
-        runs = [_start(out), _start(out)]
-        # The two writes overlap: both work folders exist at one moment.
-        most = 0
-        while any(p.poll() is None for p in runs):
-            most = max(most, sum(".writing-" in n for n in _beside(out)))
-            time.sleep(0.002)
-        assert most == 2
-        for p in runs:
-            _, err = p.communicate(timeout=300)
-            assert p.returncode == 0, err
-            assert "warning" not in err, err
-        assert _beside(out) == []
-        _assert_whole(out)
+    # First into no folder, then over existing results; each until the two writes overlap
+    # (both work folders exist at one moment), which a loaded machine may need a few tries
+    # to give, every try checked.
+    for existing in (False, True):
+        for _attempt in range(RACE_TRIES):
+            if not existing:
+                shutil.rmtree(out, ignore_errors=True)
+            runs = [_start(out), _start(out)]
+            most = 0
+            while any(p.poll() is None for p in runs):
+                most = max(most, sum(".writing-" in n for n in _beside(out)))
+                time.sleep(0.002)
+            for p in runs:
+                _, err = p.communicate(timeout=300)
+                assert p.returncode == 0, err
+                assert "warning" not in err, err
+            assert _beside(out) == []
+            _assert_whole(out)
+            if most == 2:
+                break
+        assert most == 2, f"the two writes never overlapped in {RACE_TRIES} tries (existing results: {existing})"
