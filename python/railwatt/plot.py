@@ -66,8 +66,8 @@ AUDIT_LABELS = {
 
 #: Vehicles drawn one by one in a per-vehicle plot by default; the rest are summarised.
 MAX_VEHICLE_LINES = 10
-#: Time bins across a plot: more than the axes' pixel columns (about 800 at 90 dpi).
-PLOT_BINS = 1000
+#: Time bins across a plot: more than the axes' pixel columns (688 at 90 dpi).
+PLOT_BINS = 720
 #: Lines with more points than this are thinned to four points per time bin.
 THIN_ABOVE_POINTS = 4 * PLOT_BINS
 

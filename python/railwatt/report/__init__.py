@@ -151,8 +151,12 @@ def _layout_note(layout: Layout) -> str:
 
 
 def embed_json(data: Any) -> str:
-    """JSON for a ``<script type="application/json">`` element: no ``<``, ``>``, ``&``."""
-    text = json.dumps(json_safe(data), separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    """JSON for a ``<script type="application/json">`` element: no ``<``, ``>``, ``&``.
+    The data are plain already (their long arrays from :func:`_rounded`), so they are not
+    walked value by value: what is not plain (a numpy scalar) is made so by
+    :func:`json_safe` as met, and a float that is not finite is an error, never a NaN in
+    the page."""
+    text = json.dumps(data, separators=(",", ":"), ensure_ascii=False, allow_nan=False, default=json_safe)
     return (
         text.replace("&", "\\u0026")
         .replace("<", "\\u003c")
@@ -176,7 +180,7 @@ def frame_indices(n_steps: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
 def _rounded(values: np.ndarray, digits: int) -> list[Any]:
     """``values`` rounded to ``digits`` decimals as a list, None where not finite."""
     a = np.asarray(values, dtype=float)
-    out: list[Any] = np.round(a, digits).tolist()
+    out: list[Any] = (np.round(a, digits) + 0.0).tolist()  # + 0.0: no -0.0
     for j in np.flatnonzero(~np.isfinite(a)).tolist():
         out[j] = None
     return out
