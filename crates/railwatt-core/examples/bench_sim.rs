@@ -2,9 +2,10 @@
 //! and once with the summary only (`record_every = 0`), and print wall time, vehicle-steps,
 //! time per vehicle-step, peak memory and the energy audit's balance error.
 //!
-//! `cargo run --release -p railwatt-core --example bench_sim -- SCENARIO.toml [--summary-only] [--recorded-only] [--voltages FILE.f64]`
+//! `cargo run --release -p railwatt-core --example bench_sim -- SCENARIO.toml [--summary-only] [--recorded-only] [--voltages FILE.f64] [--earth FILE.f64]`
 //!
-//! `--voltages` writes the recorded run's voltage columns for a comparison of two builds.
+//! `--voltages` writes the recorded run's voltage columns for a comparison of two builds;
+//! `--earth` its rail potentials and stray current figures (`write_earth`).
 //!
 //! The scenario of the project's benchmark comes from `benches/gen_double_track.py`.
 
@@ -88,10 +89,19 @@ fn canonical_json(value: &serde_json::Value) -> String {
     }
 }
 
-/// The `--voltages FILE` argument: where the recorded run writes its voltages.
-fn voltages_path() -> Option<String> {
+/// The file after `flag` (`--voltages`, `--earth`): where the recorded run writes.
+fn path_after(flag: &str) -> Option<String> {
     let args: Vec<String> = std::env::args().collect();
-    args.iter().position(|a| a == "--voltages").and_then(|i| args.get(i + 1).cloned())
+    args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1).cloned())
+}
+
+/// Little-endian f64 values into `path`, or the process ends with the error.
+fn write_f64(path: &str, values: &[f64]) {
+    let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
+    if let Err(e) = std::fs::write(path, bytes) {
+        eprintln!("error: {path}: {e}");
+        std::process::exit(1);
+    }
 }
 
 /// Every recorded voltage column (vehicles, then substations) as little-endian f64 into
@@ -101,18 +111,41 @@ fn write_voltages(out: &Output, path: &str) {
     if out.vehicles.is_empty() {
         return;
     }
-    let mut bytes = Vec::new();
+    write_f64(path, &columns_ending(out, "voltage_v"));
+}
+
+/// The recorded f64 columns whose names end with `suffix`, vehicles then substations.
+fn columns_ending(out: &Output, suffix: &str) -> Vec<f64> {
+    let mut values = Vec::new();
     for columns in [out.vehicles.columns(), out.substations.columns()] {
         for (name, c) in columns.iter() {
-            if let (true, ColumnRef::F64(v)) = (name.ends_with("voltage_v"), c) {
-                v.iter().for_each(|x| bytes.extend_from_slice(&x.to_le_bytes()));
+            if let (true, ColumnRef::F64(v)) = (name.ends_with(suffix), c) {
+                values.extend_from_slice(v);
             }
         }
     }
-    if let Err(e) = std::fs::write(path, bytes) {
-        eprintln!("error: {path}: {e}");
-        std::process::exit(1);
+    values
+}
+
+/// The return circuit's results as little-endian f64 into `path`, in this order: the
+/// recorded `rail_potential_v` columns, the table of extremes (`min_v`, then `max_v`), the
+/// summary's extremes, exceedance count and exceedances (peak, start, duration), the stray
+/// current (mean, max, charge, then each track's mean) and the earth losses (kWh): two
+/// builds' files compare value by value.
+fn write_earth(out: &Output, path: &str) {
+    let mut values = columns_ending(out, "rail_potential_v");
+    values.extend_from_slice(&out.rail_potential.min_v);
+    values.extend_from_slice(&out.rail_potential.max_v);
+    if let Some(r) = &out.summary.rail_potential {
+        values.extend([r.min_v, r.max_v, r.exceedance_count as f64]);
+        r.exceedances.iter().for_each(|e| values.extend([e.peak_v, e.start_s, e.duration_s]));
     }
+    if let Some(s) = &out.summary.stray_current {
+        values.extend([s.mean_a, s.max_a, s.charge_ah]);
+        values.extend(s.tracks.values().map(|t| t.mean_a));
+    }
+    values.push(out.summary.energy_kwh.earth_losses);
+    write_f64(path, &values);
 }
 
 /// Vehicle-steps of a run: the time every vehicle spent on the network over the step.
@@ -177,8 +210,11 @@ fn bench(label: &str, base: &Simulation, record_every: u32) {
         solver.worst_step_residual_w.unwrap_or(f64::NAN)
     );
     println!("  digest {:016x}", digest(&out));
-    if let Some(path) = voltages_path() {
+    if let Some(path) = path_after("--voltages") {
         write_voltages(&out, &path);
+    }
+    if let (Some(path), false) = (path_after("--earth"), out.vehicles.is_empty()) {
+        write_earth(&out, &path);
     }
     let e = &out.summary.energy_kwh;
     println!(
@@ -193,7 +229,7 @@ fn bench(label: &str, base: &Simulation, record_every: u32) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(path) = args.iter().find(|a| !a.starts_with("--") && !a.ends_with(".f64")) else {
-        eprintln!("usage: bench_sim SCENARIO.toml [--summary-only] [--recorded-only] [--voltages FILE.f64]");
+        eprintln!("usage: bench_sim SCENARIO.toml [--summary-only] [--recorded-only] [--voltages FILE.f64] [--earth FILE.f64]");
         std::process::exit(2);
     };
     let start = Instant::now();
