@@ -127,18 +127,26 @@ fn a_floating_system_leaks_no_net_current() {
         assert_eq!(s.earthing_current_a, 0.0);
     }
     eprintln!("floating: net leakage {net_leak:.3e} A of {gross:.3} A gross");
-    // The profile along each span, as the recorder takes it, is the pointwise one; its
-    // bounds hold it.
+    // The profile along each span, as the recorder takes it (stretch by stretch between
+    // the nodes), is the pointwise one; each stretch's range holds it and is tight.
+    let mut stretches = Vec::new();
     for (s, &(k, from, to, _)) in net.spans().iter().enumerate() {
-        let xs: Vec<f64> = (0..=500).map(|i| from + (to - from) * i as f64 / 500.0).collect();
-        let mut out = vec![0.0; xs.len()];
-        net.span_rail_profile(s, &xs, &mut out);
-        let mut bounds = [(0.0, 0.0)];
-        net.span_rail_bounds(s, &[from, to], &mut bounds);
-        for (x, v) in xs.iter().zip(&out) {
-            let want = net.potential_at(Position::new(k, *x)).1;
-            assert!((v - want).abs() < 1e-9, "span {s} at {x} m: {v} vs {want}");
-            assert!(*v >= bounds[0].0 - 1e-12 && *v <= bounds[0].1 + 1e-12, "{v} outside {:?}", bounds[0]);
+        net.span_rail_stretches(s, &mut stretches);
+        assert_eq!((stretches[0].x0_m, stretches[stretches.len() - 1].x1_m), (from, to), "span {s}");
+        for t in &stretches {
+            assert!(t.gamma_per_m() == 0.0 || t.gamma_per_m() == net.span_rail_gamma_per_m(s));
+            let (lo, hi) = t.range_v(t.x0_m, t.x1_m);
+            let (mut seen_lo, mut seen_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for i in 0..=200 {
+                let x = t.x0_m + (t.x1_m - t.x0_m) * i as f64 / 200.0;
+                let (v, want) = (t.potential_v(x), net.potential_at(Position::new(k, x)).1);
+                assert!((v - want).abs() < 1e-9, "span {s} at {x} m: {v} vs {want}");
+                assert!(v >= lo && v <= hi, "{v} outside {lo}..{hi}");
+                (seen_lo, seen_hi) = (seen_lo.min(v), seen_hi.max(v));
+            }
+            // Tight: its interior extremum, not the nodes and 0.
+            let scale = 1e-4 * (t.v0.abs() + t.v1.abs());
+            assert!(lo > seen_lo - scale && hi < seen_hi + scale, "{lo}..{hi} vs {seen_lo}..{seen_hi}");
         }
     }
 }

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use super::columns::RailPotentialTable;
 use crate::build::Simulation;
-use crate::supply::{Solution, SupplyNetwork};
+use crate::supply::{RailStretch, Solution, SupplyNetwork};
 
 /// The exceedances kept in the summary: the worst by peak over limit.
 pub const MAX_LISTED_EXCEEDANCES: usize = 100;
@@ -114,14 +114,20 @@ struct Positions {
     span_blocks: Vec<usize>,
     breaks: Vec<f64>,
     /// Per block: the least of its positions' highest potentials and the largest of their
-    /// lowest (V), its open episodes, whether this step's potentials are in `now_v`, and
-    /// this step's bounds. A block whose bounds lie within those, below the long-term limit
-    /// and with no open episode changes nothing: its positions are not evaluated.
+    /// lowest (V), its open episodes, and whether this step's potentials are in `now_v`. A
+    /// block whose range this step lies within those, below the long-term limit and with
+    /// no open episode changes nothing: its positions are not evaluated.
     max_floor_v: Vec<f64>,
     min_ceiling_v: Vec<f64>,
     open: Vec<u32>,
     evaluated: Vec<bool>,
-    bounds: Vec<(f64, f64)>,
+    /// Per block, e^{γ·(its length)}, and per position e^{±γ·(its distance from its
+    /// block's start)}, γ its span's ([`SupplyNetwork::span_rail_gamma_per_m`]): the
+    /// exponentials of a stretch's profile there, by products.
+    grow: Vec<f64>,
+    shrink: Vec<f64>,
+    up: Vec<f64>,
+    down: Vec<f64>,
     offset_m: Vec<f64>,
     track: Vec<u32>,
     s_m: Vec<f64>,
@@ -144,6 +150,11 @@ pub struct RailRecorder {
     limits: Vec<(f64, f64)>,
     long_term_v: f64,
     pos: Positions,
+    /// This step's stretches of the span being read.
+    stretches: Vec<RailStretch>,
+    /// e^{γ(x − x0)} at the block's start, per stretch that meets it (from the block's
+    /// first one).
+    block_exp: Vec<f64>,
     exceedances: Vec<(f64, usize, f64, f64, f64, f64)>,
     exceedance_count: u64,
     seen_step: bool,
@@ -178,13 +189,21 @@ impl RailRecorder {
                 xs.push(to_m);
             }
             xs.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
-            for block in xs.chunks(BLOCK) {
-                pos.breaks.push(block[0].clamp(from_m, to_m));
+            let gamma = el.network.span_rail_gamma_per_m(s);
+            for (i, block) in xs.chunks(BLOCK).enumerate() {
+                let b0 = block[0].clamp(from_m, to_m);
+                pos.breaks.push(b0);
                 for &x in block {
-                    pos.offset_m.push(x.clamp(from_m, to_m));
+                    let x_in = x.clamp(from_m, to_m);
+                    pos.offset_m.push(x_in);
+                    pos.up.push((gamma * (x_in - b0)).exp());
+                    pos.down.push((-gamma * (x_in - b0)).exp());
                     pos.track.push(place.track as u32);
                     pos.s_m.push(place.from_m + x);
                 }
+                let b1 = xs.get((i + 1) * BLOCK).unwrap_or(&xs[xs.len() - 1]).clamp(from_m, to_m);
+                pos.grow.push((gamma * (b1 - b0)).exp());
+                pos.shrink.push((-gamma * (b1 - b0)).exp());
                 pos.first.push(pos.offset_m.len());
             }
             pos.breaks.push(xs[xs.len() - 1].clamp(from_m, to_m));
@@ -195,7 +214,6 @@ impl RailRecorder {
         pos.min_ceiling_v = vec![f64::INFINITY; nb];
         pos.open = vec![0; nb];
         pos.evaluated = vec![false; nb];
-        pos.bounds = vec![(0.0, 0.0); nb];
         let n = pos.offset_m.len();
         pos.now_v = vec![0.0; n];
         pos.min_v = vec![f64::INFINITY; n];
@@ -217,27 +235,53 @@ impl RailRecorder {
         }
     }
 
-    /// This step's rail potentials at every position, after the solve.
+    /// This step's rail potentials at the positions of every block whose range could
+    /// move its extremes or episodes, after the solve.
     pub fn supply_network(&mut self, network: &SupplyNetwork) {
         if !self.active {
             return;
         }
-        let p = &mut self.pos;
-        for s in 0..p.span_blocks.len() - 1 {
-            let blocks = p.span_blocks[s]..p.span_blocks[s + 1];
-            let breaks = &p.breaks[blocks.start + s..blocks.end + s + 1];
-            network.span_rail_bounds(s, breaks, &mut p.bounds[blocks.clone()]);
-            for b in blocks {
-                let (lo, hi) = p.bounds[b];
-                let quiet = lo >= p.min_ceiling_v[b]
-                    && hi <= p.max_floor_v[b]
-                    && hi.max(-lo) <= self.long_term_v
-                    && p.open[b] == 0;
-                p.evaluated[b] = !quiet;
-                if !quiet {
-                    let r = p.first[b]..p.first[b + 1];
-                    network.span_rail_profile(s, &p.offset_m[r.clone()], &mut p.now_v[r]);
+        for s in 0..self.pos.span_blocks.len() - 1 {
+            network.span_rail_stretches(s, &mut self.stretches);
+            self.read_span(s);
+        }
+    }
+
+    /// Span `s`'s blocks from its stretches: each one's range, and where it is not quiet
+    /// its positions.
+    fn read_span(&mut self, s: usize) {
+        let (p, st, block_exp) = (&mut self.pos, &self.stretches, &mut self.block_exp);
+        // The first stretch that meets the block and, when the previous block lay on it,
+        // its e^{γ(x − x0)}, inverse and potential at the block's start.
+        let (mut j, mut carried) = (0, None);
+        for b in p.span_blocks[s]..p.span_blocks[s + 1] {
+            let (b0, b1) = (p.breaks[b + s], p.breaks[b + s + 1]);
+            while j + 1 < st.len() && st[j].x1_m <= b0 {
+                (j, carried) = (j + 1, None);
+            }
+            let first = j;
+            let t = &st[j];
+            let (lo, hi) = match carried {
+                Some((e0, e0_inv, v0)) if t.x1_m >= b1 => {
+                    // Inside one stretch, from the previous block's end: products only.
+                    let (e1, e1_inv) = (e0 * p.grow[b], e0_inv * p.shrink[b]);
+                    let v1 = t.from_exps(e1, e1_inv);
+                    carried = Some((e1, e1_inv, v1));
+                    block_exp.clear();
+                    block_exp.push(e0);
+                    t.range_between((e0, v0), (e1, v1))
                 }
+                _ => {
+                    let (range, next) = block_parts(st, j, b0, b1, p.grow[b], block_exp);
+                    (j, carried) = next;
+                    range
+                }
+            };
+            let quiet =
+                lo >= p.min_ceiling_v[b] && hi <= p.max_floor_v[b] && hi.max(-lo) <= self.long_term_v && p.open[b] == 0;
+            p.evaluated[b] = !quiet;
+            if !quiet {
+                evaluate_block(p, b, &st[first..], block_exp);
             }
         }
     }
@@ -419,6 +463,71 @@ impl RailRecorder {
     }
 }
 
+/// The range (V) over block `b0..b1` (whose e^{γ·length} is `grow`) of the stretches
+/// from `j` on that meet it, their e^{γ(x − x0)} at `b0` into `block_exp`; and the
+/// stretch that meets the next block first with, when it continues, its exponential,
+/// inverse and potential at `b1`.
+#[allow(clippy::type_complexity)]
+fn block_parts(
+    st: &[RailStretch],
+    j: usize,
+    b0: f64,
+    b1: f64,
+    grow: f64,
+    block_exp: &mut Vec<f64>,
+) -> ((f64, f64), (usize, Option<(f64, f64, f64)>)) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    block_exp.clear();
+    for (k, t) in st.iter().enumerate().skip(j) {
+        let ends = t.x1_m >= b1 || k + 1 == st.len();
+        if t.gamma_per_m() == 0.0 {
+            let (l, h) = t.range_v(b0.max(t.x0_m), b1.min(t.x1_m));
+            (lo, hi) = (lo.min(l), hi.max(h));
+            block_exp.push(f64::NAN);
+            if ends {
+                return ((lo, hi), (k, None));
+            }
+            continue;
+        }
+        let e0 = (t.gamma_per_m() * (b0 - t.x0_m)).exp();
+        let e1 = e0 * grow;
+        block_exp.push(e0);
+        // The part's ends: the stretch's nodes where they lie inside the block.
+        let a = if t.x0_m > b0 { (1.0, t.v0) } else { (e0, t.from_exp(e0)) };
+        let (z, next) = if t.x1_m < b1 {
+            ((t.exp_theta(), t.v1), None)
+        } else {
+            let v1 = t.from_exp(e1);
+            ((e1, v1), Some((e1, 1.0 / e1, v1)))
+        };
+        let (l, h) = t.range_between(a, z);
+        (lo, hi) = (lo.min(l), hi.max(h));
+        if ends {
+            return ((lo, hi), (k, next));
+        }
+    }
+    ((lo, hi), (st.len() - 1, None))
+}
+
+/// The potentials of block `b`'s positions into `now_v`, from the stretches that meet it
+/// (`st`, from the first) and their exponentials at its start (`block_exp`).
+fn evaluate_block(p: &mut Positions, b: usize, st: &[RailStretch], block_exp: &[f64]) {
+    let mut i = 0;
+    for q in p.first[b]..p.first[b + 1] {
+        let x = p.offset_m[q];
+        while x > st[i].x1_m && i + 1 < block_exp.len() {
+            i += 1;
+        }
+        let t = &st[i];
+        p.now_v[q] = if t.gamma_per_m() > 0.0 {
+            let (a, c) = t.coefficients_at_exp(block_exp[i]);
+            a * p.up[q] + c * p.down[q]
+        } else {
+            t.potential_v(x)
+        };
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -440,7 +549,7 @@ mod tests {
         (p.min_v, p.max_v, p.min_t, p.max_t) = (vec![f64::INFINITY], vec![f64::NEG_INFINITY], vec![0.0], vec![0.0]);
         (p.since_s, p.peak_v) = (vec![f64::NAN], vec![0.0]);
         (p.max_floor_v, p.min_ceiling_v, p.open) = (vec![f64::NEG_INFINITY], vec![f64::INFINITY], vec![0]);
-        (p.evaluated, p.bounds) = (vec![true], vec![(0.0, 0.0)]);
+        p.evaluated = vec![true];
         r
     }
 

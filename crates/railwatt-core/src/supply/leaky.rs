@@ -73,21 +73,179 @@ pub(crate) fn potential(v0: f64, v1: f64, r_per_m: f64, g_per_m: f64, len_m: f64
     v0 * sinh_ratio((1.0 - f) * t, t) + v1 * sinh_ratio(f * t, t)
 }
 
-/// What leaves a stretch for earth: (the current leaving the rails where they are above
-/// earth, ∫ g·max(v, 0) dx (A); the loss in the leakage, ∫ g·v² dx (W)).
-pub(crate) fn leakage(v0: f64, v1: f64, r_per_m: f64, g_per_m: f64, len_m: f64) -> (f64, f64) {
+/// Below this θ (and from 20 on) a stretch's profile is taken point by point
+/// ([`potential`]); between them as α e^u + β e^−u, whose terms cancel little there.
+const EXP_FORM_THETA: std::ops::Range<f64> = 1e-3..20.0;
+
+/// γ = √(r g) of a return (1/m).
+#[inline]
+pub(crate) fn gamma(r_per_m: f64, g_per_m: f64) -> f64 {
+    (r_per_m * g_per_m).sqrt()
+}
+
+/// The return's potential along one stretch between two nodes of a solved network: from
+/// `x0_m` at `v0` to `x1_m` at `v1` (m from the conductor's start, V).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RailStretch {
+    pub x0_m: f64,
+    pub x1_m: f64,
+    pub v0: f64,
+    pub v1: f64,
+    r_per_m: f64,
+    g_per_m: f64,
+    /// γ (1/m) where the profile is α e^u + β e^−u with u = γ(x − x0); 0 where it is
+    /// taken point by point.
+    gamma: f64,
+    alpha: f64,
+    beta: f64,
+    /// e^θ.
+    exp_theta: f64,
+    /// β/α: e^{2γ(x − x0)} at its one extremum (where it is positive).
+    turn: f64,
+}
+
+impl RailStretch {
+    /// The stretch of a return with `r_per_m` and `g_per_m` between its two nodes.
+    pub(crate) fn new((x0_m, v0): (f64, f64), (x1_m, v1): (f64, f64), r_per_m: f64, g_per_m: f64) -> RailStretch {
+        let mut s = RailStretch { x0_m, x1_m, v0, v1, r_per_m, g_per_m, ..Default::default() };
+        let gamma = gamma(r_per_m, g_per_m);
+        let t = gamma * (x1_m - x0_m);
+        if EXP_FORM_THETA.contains(&t) {
+            // e^θ and 1/(2 sinh θ) from one e^θ − 1, without cancellation at small θ.
+            let em = t.exp_m1();
+            let et = 1.0 + em;
+            let half_sh = et / (em * (em + 2.0));
+            (s.gamma, s.exp_theta) = (gamma, et);
+            (s.alpha, s.beta) = ((v1 - v0 / et) * half_sh, (v0 * et - v1) * half_sh);
+            s.turn = s.beta / s.alpha;
+        }
+        s
+    }
+
+    /// γ (1/m) where the profile is [`from_exp`](Self::from_exp) of e^{γ(x − x0)}; 0 where
+    /// it is taken point by point.
+    #[inline]
+    pub fn gamma_per_m(&self) -> f64 {
+        self.gamma
+    }
+
+    /// e^θ of a stretch with γ > 0: e^{γ(x − x0)} at its end.
+    #[inline]
+    pub(crate) fn exp_theta(&self) -> f64 {
+        self.exp_theta
+    }
+
+    /// The potential where e^{γ(x − x0)} = `e` (V), for a stretch with γ > 0.
+    #[inline]
+    pub(crate) fn from_exp(&self, e: f64) -> f64 {
+        self.alpha * e + self.beta / e
+    }
+
+    /// The same with 1/e given: `e_inv`.
+    #[inline]
+    pub(crate) fn from_exps(&self, e: f64, e_inv: f64) -> f64 {
+        self.alpha * e + self.beta * e_inv
+    }
+
+    /// The potential where e^{γ(x − x0)} = `e` as (A, B) with v = A·e^{γ(x − x_e)} +
+    /// B·e^{−γ(x − x_e)} about that place x_e, for a stretch with γ > 0.
+    #[inline]
+    pub(crate) fn coefficients_at_exp(&self, e: f64) -> (f64, f64) {
+        (self.alpha * e, self.beta / e)
+    }
+
+    /// The potential at `x_m` (clamped to the stretch, V).
+    pub fn potential_v(&self, x_m: f64) -> f64 {
+        let x = x_m.clamp(self.x0_m, self.x1_m);
+        if self.gamma > 0.0 {
+            return self.from_exp((self.gamma * (x - self.x0_m)).exp());
+        }
+        potential(self.v0, self.v1, self.r_per_m, self.g_per_m, self.x1_m - self.x0_m, x - self.x0_m)
+    }
+
+    /// The lowest and highest potential (V) over `xa_m..xb_m` (within the stretch), each
+    /// widened by far more than the rounding of [`potential_v`](Self::potential_v).
+    pub fn range_v(&self, xa_m: f64, xb_m: f64) -> (f64, f64) {
+        if self.gamma > 0.0 {
+            let e = |x: f64| (self.gamma * (x - self.x0_m)).exp();
+            let (ea, eb) = (e(xa_m), e(xb_m));
+            return self.range_between((ea, self.from_exp(ea)), (eb, self.from_exp(eb)));
+        }
+        let (lo, hi) = if self.r_per_m * self.g_per_m == 0.0 {
+            // Linear (or constant).
+            let (va, vb) = (self.potential_v(xa_m), self.potential_v(xb_m));
+            (va.min(vb), va.max(vb))
+        } else {
+            // Convex where positive, concave where negative: never beyond its nodes and 0.
+            (self.v0.min(self.v1).min(0.0), self.v0.max(self.v1).max(0.0))
+        };
+        let m = self.margin();
+        (lo - m, hi + m)
+    }
+
+    /// The lowest and highest potential (V) between two places of a stretch with γ > 0,
+    /// each given as (e^{γ(x − x0)}, its potential), widened as [`range_v`](Self::range_v).
+    #[inline]
+    pub(crate) fn range_between(&self, (ea, va): (f64, f64), (eb, vb): (f64, f64)) -> (f64, f64) {
+        let (mut lo, mut hi) = (va.min(vb), va.max(vb));
+        // One extremum at most, where e^{2γ(x − x0)} = β/α.
+        if self.turn > ea * ea && self.turn < eb * eb {
+            let v = 2.0 * self.alpha.signum() * (self.alpha * self.beta).sqrt();
+            (lo, hi) = (lo.min(v), hi.max(v));
+        }
+        let m = self.margin();
+        (lo - m, hi + m)
+    }
+
+    /// What covers the rounding of the profile's evaluations (V): its terms are at most
+    /// about |v₀| + |v₁| over θ, at θ >= 1e-3.
+    #[inline]
+    fn margin(&self) -> f64 {
+        1e-11 * (self.v0.abs() + self.v1.abs())
+    }
+}
+
+/// A stretch's π shunt at each end (S, as [`shunt_s`]) and what leaves it for earth: the
+/// current leaving the rails where they are above earth, ∫ g·max(v, 0) dx (A), and the loss
+/// in the leakage, ∫ g·v² dx (W). Every hyperbolic function of θ comes from one e^θ − 1
+/// where 0 < θ < 20.
+pub(crate) fn stretch_leakage(v0: f64, v1: f64, r_per_m: f64, g_per_m: f64, len_m: f64) -> (f64, f64, f64) {
     if g_per_m == 0.0 || len_m <= 0.0 {
-        return (0.0, 0.0);
+        return (shunt_s(r_per_m, g_per_m, len_m), 0.0, 0.0);
     }
     let big_g = g_per_m * len_m;
     let t = theta(r_per_m, g_per_m, len_m);
-    let (a, b) = loss_coefficients(t);
+    let hyper = (t > 0.0 && t < 20.0).then(|| Hyperbolic::of(t));
+    // (1/L) ∫₀ᴸ v dx = (v₀ + v₁)·tanh(θ/2)/θ, and the shunt is G·tanh(θ/2)/θ.
+    let mean_factor = match hyper {
+        Some(h) => h.tanh_half / t,
+        None if t == 0.0 => 0.5,
+        None => (0.5 * t).tanh() / t,
+    };
+    let shunt = if t == 0.0 { 0.5 * big_g } else { big_g * mean_factor };
+    let (a, b) = loss_coefficients(t, hyper);
     let loss = big_g * ((v0 * v0 + v1 * v1) * a + 2.0 * v0 * v1 * b);
-    (big_g * positive_mean(v0, v1, t), loss.max(0.0))
+    (shunt, big_g * positive_mean(v0, v1, t, mean_factor, hyper), loss.max(0.0))
+}
+
+/// sinh θ, cosh θ and tanh(θ/2) of 0 < θ < 20, from e^θ − 1 (no cancellation at small θ).
+#[derive(Debug, Clone, Copy)]
+struct Hyperbolic {
+    sinh: f64,
+    cosh: f64,
+    tanh_half: f64,
+}
+
+impl Hyperbolic {
+    fn of(t: f64) -> Hyperbolic {
+        let em = t.exp_m1();
+        let (e, em2) = (1.0 + em, em * (em + 2.0));
+        Hyperbolic { sinh: 0.5 * em2 / e, cosh: 1.0 + 0.5 * em * em / e, tanh_half: em / (em + 2.0) }
+    }
 }
 
 /// (A, B) of ∫₀ᴸ v² dx = L·((v₀² + v₁²)·A + 2 v₀ v₁·B): 1/3 and 1/6 on a straight line.
-fn loss_coefficients(t: f64) -> (f64, f64) {
+fn loss_coefficients(t: f64, hyper: Option<Hyperbolic>) -> (f64, f64) {
     if t < SERIES_THETA {
         let t2 = t * t;
         let a = 1.0 / 3.0 + t2 * (-2.0 / 45.0 + t2 * (2.0 / 315.0 + t2 * (-4.0 / 4725.0 + t2 * 2.0 / 18711.0)));
@@ -95,16 +253,18 @@ fn loss_coefficients(t: f64) -> (f64, f64) {
             1.0 / 6.0 + t2 * (-7.0 / 180.0 + t2 * (31.0 / 5040.0 + t2 * (-127.0 / 151200.0 + t2 * 73.0 / 684288.0)));
         return (a, b);
     }
-    let coth = 1.0 / t.tanh();
-    let sh = t.sinh();
+    let (sh, coth) = match hyper {
+        Some(h) => (h.sinh, h.cosh / h.sinh),
+        None => (t.sinh(), 1.0 / t.tanh()),
+    };
     (coth / (2.0 * t) - 0.5 / (sh * sh), (coth - 1.0 / t) / (2.0 * sh))
 }
 
-/// (1/L) ∫₀ᴸ max(v, 0) dx for the profile of [`potential`] with θ = `t` (V). The profile
-/// crosses zero at most once (where it is positive it is convex, where negative concave).
-fn positive_mean(v0: f64, v1: f64, t: f64) -> f64 {
-    // (1/L) ∫₀ᴸ v dx = (v₀ + v₁) tanh(θ/2)/θ.
-    let mean_factor = if t == 0.0 { 0.5 } else { (0.5 * t).tanh() / t };
+/// (1/L) ∫₀ᴸ max(v, 0) dx for the profile of [`potential`] with θ = `t` (V), given
+/// tanh(θ/2)/θ (`mean_factor`, 1/2 at θ = 0) and, where 0 < θ < 20, its hyperbolic
+/// functions. The profile crosses zero at most once (where it is positive it is convex,
+/// where negative concave).
+fn positive_mean(v0: f64, v1: f64, t: f64, mean_factor: f64, hyper: Option<Hyperbolic>) -> f64 {
     if v0 >= 0.0 && v1 >= 0.0 {
         return (v0 + v1) * mean_factor;
     }
@@ -116,12 +276,19 @@ fn positive_mean(v0: f64, v1: f64, t: f64) -> f64 {
         // Linear: a triangle of height v₀ over the fraction v₀/(v₀ − v₁).
         0.5 * v0 * v0 / (v0 - v1)
     } else {
-        let ratio = if t < 20.0 { t.sinh() / (v0 * t.cosh() - v1) } else { t.tanh() / (v0 - v1 / t.cosh()) };
+        let ratio = match hyper {
+            Some(h) => h.sinh / (v0 * h.cosh - v1),
+            None => t.tanh() / (v0 - v1 / t.cosh()),
+        };
         let phi = (v0 * ratio).atanh();
         // ∫₀^{x₀} v dx · γ sinh θ = v₀ (cosh θ − cosh(θ − φ)) + v₁ (cosh φ − 1), written
         // without the cancellation of the differences of cosines.
         let s = (0.5 * phi).sinh();
-        2.0 * s * (v0 * sinh_ratio(t - 0.5 * phi, t) + v1 * sinh_ratio(0.5 * phi, t)) / t
+        let (r0, r1) = match hyper {
+            Some(h) => ((t - 0.5 * phi).sinh() / h.sinh, s / h.sinh),
+            None => (sinh_ratio(t - 0.5 * phi, t), sinh_ratio(0.5 * phi, t)),
+        };
+        2.0 * s * (v0 * r0 + v1 * r1) / t
     };
     if v0 > 0.0 {
         part0
@@ -153,7 +320,8 @@ mod tests {
         // θ from 1e-4 (a short segment) to 8 (a long, well-leaking span).
         for &(r, g, len) in &[(2e-5, 2.5e-3, 2.0), (2e-5, 2.5e-3, 2000.0), (1e-4, 1e-2, 8000.0), (3e-5, 5e-4, 700.0)] {
             for &(v0, v1) in &[(40.0, 15.0), (-30.0, 55.0), (60.0, -20.0), (-10.0, -70.0), (5.0, 5.0)] {
-                let (pos, loss) = leakage(v0, v1, r, g, len);
+                let (shunt, pos, loss) = stretch_leakage(v0, v1, r, g, len);
+                assert!((shunt - shunt_s(r, g, len)).abs() <= 1e-14 * shunt, "shunt {shunt} at {r} {g} {len}");
                 let (npos, nloss, nall) = numeric(v0, v1, r, g, len);
                 let tol = |x: f64| 1e-6 * x.abs().max(1e-9);
                 assert!((pos - npos).abs() <= tol(npos), "stray {pos} vs {npos} at {r} {g} {len} {v0} {v1}");

@@ -83,6 +83,7 @@ pub use build::{
     RESISTANCE_RANGE_OHM, RESISTANCE_RANGE_OHM_PER_M, SOURCE_VOLTAGE_RANGE_V,
 };
 pub use failure::{ByIndex, Element, LoadFault, Naming, NoSolution, SolveError, Unbalanced};
+pub use leaky::RailStretch;
 pub use model::{
     Conductor, Earth, Earthing, Inverter, Link, Position, Substation, TractionLimit, TrainLoad, VoltageLimiter,
     VoltageSupport,
@@ -173,20 +174,18 @@ impl SupplyNetwork {
         self.solver.potential_at(&self.network, p)
     }
 
-    /// The return's potential (V) at each of `offsets_m` (sorted, metres from its
-    /// conductor's start, within span `span` of [`spans`](Self::spans)) after the last
-    /// successful solve, into `out`: the rail potentials
-    /// [`potential_at`](Self::potential_at) gives, in one walk along the span.
-    pub fn span_rail_profile(&self, span: usize, offsets_m: &[f64], out: &mut [f64]) {
-        self.solver.span_profile(&self.network, span, offsets_m, out);
+    /// The return's profile along span `span` of [`spans`](Self::spans) after the last
+    /// successful solve, stretch by stretch between its nodes (its ends and the vehicles on
+    /// it), in order, into `out` (cleared first): the rail potentials
+    /// [`potential_at`](Self::potential_at) gives.
+    pub fn span_rail_stretches(&self, span: usize, out: &mut Vec<RailStretch>) {
+        self.solver.span_stretches(&self.network, span, out);
     }
 
-    /// Bounds of the rail potential (V) along span `span` of [`spans`](Self::spans) over
-    /// each interval between consecutive `breaks` (sorted, metres from its conductor's
-    /// start, within the span) after the last successful solve: (lowest, highest), each
-    /// with 0, into `out` (one per interval).
-    pub fn span_rail_bounds(&self, span: usize, breaks: &[f64], out: &mut [(f64, f64)]) {
-        self.solver.interval_bounds(&self.network, span, breaks, out);
+    /// γ = √(r g) of the return along span `span` (1/m; 0 where it is ideal or does not
+    /// leak): a stretch of it whose [`RailStretch::gamma_per_m`] is not 0 has this one.
+    pub fn span_rail_gamma_per_m(&self, span: usize) -> f64 {
+        self.solver.span_gamma(&self.network, span)
     }
 
     /// Whether anything connects a return to earth (leakage, an earthing, a limiter): then

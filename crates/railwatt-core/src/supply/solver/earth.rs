@@ -55,8 +55,7 @@ impl Workspace {
         let mut sum = Leakage::default();
         self.for_each_stretch(net, |k, v0, v1, len, r| {
             let g = net.return_earth_s_per_m[k];
-            let shunt = leaky::shunt_s(r, g, len);
-            let (stray, loss) = leaky::leakage(v0, v1, r, g, len);
+            let (shunt, stray, loss) = leaky::stretch_leakage(v0, v1, r, g, len);
             sum.shunt_w += shunt * (v0 * v0 + v1 * v1);
             sum.loss_w += loss;
             sum.stray_a += stray;
@@ -118,116 +117,37 @@ impl Workspace {
 }
 
 impl Workspace {
-    /// The return's potential (V) at `offsets_m` of span `s` (sorted, m from its
-    /// conductor's start, within the span) into `out`, in one walk along its nodes: what
-    /// [`potential_at`](Workspace::potential_at) gives point by point.
-    pub(super) fn span_profile(&self, net: &Network, s: usize, offsets_m: &[f64], out: &mut [f64]) {
+    /// The return's profile along span `s`, stretch by stretch between its nodes in order,
+    /// into `out` (cleared first); one stretch at 0 V before any solve.
+    pub(super) fn span_stretches(&self, net: &Network, s: usize, out: &mut Vec<leaky::RailStretch>) {
+        out.clear();
         let span = &net.spans[s];
+        let a = span.a as usize;
+        let (xa, xb) = (net.points[a].offset_m, net.points[a + 1].offset_m);
         if !self.warm {
-            return out.fill(0.0);
+            return out.push(leaky::RailStretch::new((xa, 0.0), (xb, 0.0), 0.0, 0.0));
         }
         let (v, ch) = (&self.fixed.v, &self.chain);
-        let k = span.conductor as usize;
-        let a = span.a as usize;
         let [_, ra, _, rb] = span.vars;
-        let (r, g) = if span.ideal.ret() {
-            (0.0, 0.0)
-        } else {
-            (net.conductors[k].return_ohm_per_m, net.return_earth_s_per_m[k])
-        };
-        let stretch = Stretch { r, g };
+        let (r, g) = span_return(net, s);
         let sp = self.spans[s];
-        let mut q = 0;
-        let (mut x0, mut r0) = (net.points[a].offset_m, pot(v, ra));
+        let mut start = (xa, pot(v, ra));
         for n in sp.first as usize..(sp.first + sp.count) as usize {
-            stretch.fill(offsets_m, out, &mut q, (x0, r0), (ch.x_m[n], ch.zr[n]), false);
-            (x0, r0) = (ch.x_m[n], ch.zr[n]);
+            let end = (ch.x_m[n], ch.zr[n]);
+            out.push(leaky::RailStretch::new(start, end, r, g));
+            start = end;
         }
-        stretch.fill(offsets_m, out, &mut q, (x0, r0), (net.points[a + 1].offset_m, pot(v, rb)), true);
-    }
-
-    /// Bounds (V) of span `s`'s return potential over each interval between consecutive
-    /// `breaks` (sorted, m from its conductor's start, within the span), into `out`: (the
-    /// least, the largest) of 0 and the nodes of the stretches that meet the interval.
-    /// Between two nodes the profile is convex where positive and concave where negative,
-    /// so it never leaves them.
-    pub(super) fn interval_bounds(&self, net: &Network, s: usize, breaks: &[f64], out: &mut [(f64, f64)]) {
-        let (v, ch) = (&self.fixed.v, &self.chain);
-        let span = &net.spans[s];
-        let [_, ra, _, rb] = span.vars;
-        let a = span.a as usize;
-        let sp = self.spans[s];
-        let (first, count) = (sp.first as usize, sp.count as usize);
-        // Node j of the span: its start, its chain nodes, its end.
-        let node = |j: usize| {
-            if j == 0 {
-                (net.points[a].offset_m, pot(v, ra))
-            } else if j <= count {
-                (ch.x_m[first + j - 1], ch.zr[first + j - 1])
-            } else {
-                (net.points[a + 1].offset_m, pot(v, rb))
-            }
-        };
-        let mut j = 0;
-        for (i, o) in out.iter_mut().enumerate().take(breaks.len().saturating_sub(1)) {
-            let (b0, b1) = (breaks[i], breaks[i + 1]);
-            // The last node at or before b0 starts the first stretch that meets it.
-            while j < count + 1 && node(j + 1).0 <= b0 {
-                j += 1;
-            }
-            let (mut lo, mut hi) = (0.0f64, 0.0f64);
-            let mut k = j;
-            loop {
-                let (x, val) = node(k);
-                lo = lo.min(val);
-                hi = hi.max(val);
-                if x >= b1 || k == count + 1 {
-                    break;
-                }
-                k += 1;
-            }
-            *o = (lo, hi);
-        }
+        out.push(leaky::RailStretch::new(start, (xb, pot(v, rb)), r, g));
     }
 }
 
-/// A stretch of return between two nodes: its resistance and leakage per metre.
-struct Stretch {
-    r: f64,
-    g: f64,
-}
-
-impl Stretch {
-    /// The potentials at the offsets from `q` on that lie up to the stretch's end `(x1, v1)`
-    /// (all that are left, for the conductor's `last` stretch); `q` moves past them.
-    #[inline]
-    fn fill(
-        &self,
-        offsets_m: &[f64],
-        out: &mut [f64],
-        q: &mut usize,
-        (x0, v0): (f64, f64),
-        (x1, v1): (f64, f64),
-        last: bool,
-    ) {
-        let gamma = (self.r * self.g).sqrt();
-        let t = gamma * (x1 - x0);
-        if !(1e-3..20.0).contains(&t) {
-            // Short (or no leakage: linear) and very long stretches: point by point.
-            while *q < offsets_m.len() && (offsets_m[*q] <= x1 || last) {
-                let x = offsets_m[*q].clamp(x0, x1);
-                out[*q] = leaky::potential(v0, v1, self.r, self.g, x1 - x0, x - x0);
-                *q += 1;
-            }
-            return;
-        }
-        // v = α e^u + β e^−u with u = γ(x − x0): one exponential per position.
-        let (et, half_sh) = (t.exp(), 0.5 / t.sinh());
-        let (alpha, beta) = ((v1 - v0 / et) * half_sh, (v0 * et - v1) * half_sh);
-        while *q < offsets_m.len() && (offsets_m[*q] <= x1 || last) {
-            let eu = (gamma * (offsets_m[*q].clamp(x0, x1) - x0)).exp();
-            out[*q] = alpha * eu + beta / eu;
-            *q += 1;
-        }
+/// The resistance and leakage per metre of span `s`'s return: none where it is ideal.
+pub(super) fn span_return(net: &Network, s: usize) -> (f64, f64) {
+    let span = &net.spans[s];
+    let k = span.conductor as usize;
+    if span.ideal.ret() {
+        (0.0, 0.0)
+    } else {
+        (net.conductors[k].return_ohm_per_m, net.return_earth_s_per_m[k])
     }
 }

@@ -126,14 +126,16 @@ impl Solver {
         self.work.potential_at(net, p)
     }
 
-    /// The return's potentials along span `s` after the last successful solve (V).
-    pub(crate) fn span_profile(&self, net: &Network, s: usize, offsets_m: &[f64], out: &mut [f64]) {
-        self.work.span_profile(net, s, offsets_m, out);
+    /// The return's profile along span `s` after the last successful solve, stretch by
+    /// stretch.
+    pub(crate) fn span_stretches(&self, net: &Network, s: usize, out: &mut Vec<super::RailStretch>) {
+        self.work.span_stretches(net, s, out);
     }
 
-    /// Bounds of span `s`'s return potential between breaks (V) after the last solve.
-    pub(crate) fn interval_bounds(&self, net: &Network, s: usize, breaks: &[f64], out: &mut [(f64, f64)]) {
-        self.work.interval_bounds(net, s, breaks, out);
+    /// γ of span `s`'s return (1/m; 0 where it is ideal or does not leak).
+    pub(crate) fn span_gamma(&self, net: &Network, s: usize) -> f64 {
+        let (r, g) = earth::span_return(net, s);
+        super::leaky::gamma(r, g)
     }
 
     /// The contact currents of the spans and links after the last successful solve (A).
