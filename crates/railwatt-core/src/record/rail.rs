@@ -108,24 +108,15 @@ struct Positions {
     /// Per block of positions (along one span of the network), its positions:
     /// `first[b]..first[b + 1]`.
     first: Vec<usize>,
-    /// Per span of the network, its blocks `span_blocks[s]..span_blocks[s + 1]`, and the
-    /// offsets between them (its blocks' first positions, then its last position):
-    /// `breaks[span_blocks[s] + s..span_blocks[s + 1] + s + 1]`.
+    /// Per span of the network, its blocks `span_blocks[s]..span_blocks[s + 1]`.
     span_blocks: Vec<usize>,
-    breaks: Vec<f64>,
-    /// Per block: the least of its positions' highest potentials and the largest of their
-    /// lowest (V), its open episodes, and whether this step's potentials are in `now_v`. A
-    /// block whose range this step lies within those, below the long-term limit and with
-    /// no open episode changes nothing: its positions are not evaluated.
-    max_floor_v: Vec<f64>,
-    min_ceiling_v: Vec<f64>,
-    open: Vec<u32>,
+    /// Per block, where it lies and what decides whether it is evaluated.
+    blocks: Vec<Block>,
+    /// Per block, whether this step's potentials are in `now_v`.
     evaluated: Vec<bool>,
-    /// Per block, e^{γ·(its length)}, and per position e^{±γ·(its distance from its
-    /// block's start)}, γ its span's ([`SupplyNetwork::span_rail_gamma_per_m`]): the
-    /// exponentials of a stretch's profile there, by products.
-    grow: Vec<f64>,
-    shrink: Vec<f64>,
+    /// Per position, e^{±γ·(its distance from its block's start)}, γ its span's
+    /// ([`SupplyNetwork::span_rail_gamma_per_m`]): a stretch's exponentials there, by
+    /// products.
     up: Vec<f64>,
     down: Vec<f64>,
     offset_m: Vec<f64>,
@@ -139,6 +130,23 @@ struct Positions {
     /// Start of the episode above the long-term limit (s; NaN when none) and its peak.
     since_s: Vec<f64>,
     peak_v: Vec<f64>,
+}
+
+/// A block of positions along one span.
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    /// Its first position and the next block's (or its span's last position), m from the
+    /// conductor's start: its positions lie in between.
+    from_m: f64,
+    to_m: f64,
+    /// e^{±γ·(to_m − from_m)}.
+    grow: f64,
+    shrink: f64,
+    /// The range (V) within which its potentials change nothing: the largest of its
+    /// positions' lowest potentials to the least of their highest, within the long-term
+    /// limit; empty while an episode is open. A block whose range this step lies within it
+    /// is not evaluated.
+    quiet_v: (f64, f64),
 }
 
 /// What the recorder keeps of the return circuit.
@@ -192,7 +200,6 @@ impl RailRecorder {
             let gamma = el.network.span_rail_gamma_per_m(s);
             for (i, block) in xs.chunks(BLOCK).enumerate() {
                 let b0 = block[0].clamp(from_m, to_m);
-                pos.breaks.push(b0);
                 for &x in block {
                     let x_in = x.clamp(from_m, to_m);
                     pos.offset_m.push(x_in);
@@ -202,18 +209,18 @@ impl RailRecorder {
                     pos.s_m.push(place.from_m + x);
                 }
                 let b1 = xs.get((i + 1) * BLOCK).unwrap_or(&xs[xs.len() - 1]).clamp(from_m, to_m);
-                pos.grow.push((gamma * (b1 - b0)).exp());
-                pos.shrink.push((-gamma * (b1 - b0)).exp());
+                pos.blocks.push(Block {
+                    from_m: b0,
+                    to_m: b1,
+                    grow: (gamma * (b1 - b0)).exp(),
+                    shrink: (-gamma * (b1 - b0)).exp(),
+                    quiet_v: (f64::INFINITY, f64::NEG_INFINITY),
+                });
                 pos.first.push(pos.offset_m.len());
             }
-            pos.breaks.push(xs[xs.len() - 1].clamp(from_m, to_m));
             pos.span_blocks.push(pos.first.len() - 1);
         }
-        let nb = pos.first.len() - 1;
-        pos.max_floor_v = vec![f64::NEG_INFINITY; nb];
-        pos.min_ceiling_v = vec![f64::INFINITY; nb];
-        pos.open = vec![0; nb];
-        pos.evaluated = vec![false; nb];
+        pos.evaluated = vec![false; pos.blocks.len()];
         let n = pos.offset_m.len();
         pos.now_v = vec![0.0; n];
         pos.min_v = vec![f64::INFINITY; n];
@@ -251,37 +258,47 @@ impl RailRecorder {
     /// its positions.
     fn read_span(&mut self, s: usize) {
         let (p, st, block_exp) = (&mut self.pos, &self.stretches, &mut self.block_exp);
+        let range = p.span_blocks[s]..p.span_blocks[s + 1];
         // The first stretch that meets the block and, when the previous block lay on it,
         // its e^{γ(x − x0)}, inverse and potential at the block's start.
         let (mut j, mut carried) = (0, None);
-        for b in p.span_blocks[s]..p.span_blocks[s + 1] {
-            let (b0, b1) = (p.breaks[b + s], p.breaks[b + s + 1]);
+        for (b, blk) in range.clone().zip(&p.blocks[range]) {
+            let (b0, b1) = (blk.from_m, blk.to_m);
             while j + 1 < st.len() && st[j].x1_m <= b0 {
                 (j, carried) = (j + 1, None);
             }
-            let first = j;
-            let t = &st[j];
-            let (lo, hi) = match carried {
+            let (first, t) = (j, &st[j]);
+            let ((lo, hi), inside) = match carried {
                 Some((e0, e0_inv, v0)) if t.x1_m >= b1 => {
                     // Inside one stretch, from the previous block's end: products only.
-                    let (e1, e1_inv) = (e0 * p.grow[b], e0_inv * p.shrink[b]);
+                    let (e1, e1_inv) = (e0 * blk.grow, e0_inv * blk.shrink);
                     let v1 = t.from_exps(e1, e1_inv);
                     carried = Some((e1, e1_inv, v1));
-                    block_exp.clear();
-                    block_exp.push(e0);
-                    t.range_between((e0, v0), (e1, v1))
+                    (t.range_between((e0, v0), (e1, v1)), Some((e0, e0_inv)))
                 }
                 _ => {
-                    let (range, next) = block_parts(st, j, b0, b1, p.grow[b], block_exp);
+                    let (range, next) = block_parts(st, j, b0, b1, blk.grow, block_exp);
                     (j, carried) = next;
-                    range
+                    (range, None)
                 }
             };
-            let quiet =
-                lo >= p.min_ceiling_v[b] && hi <= p.max_floor_v[b] && hi.max(-lo) <= self.long_term_v && p.open[b] == 0;
+            let quiet = lo >= blk.quiet_v.0 && hi <= blk.quiet_v.1;
             p.evaluated[b] = !quiet;
-            if !quiet {
-                evaluate_block(p, b, &st[first..], block_exp);
+            if quiet {
+                continue;
+            }
+            let r = p.first[b]..p.first[b + 1];
+            match inside {
+                Some((e0, e0_inv)) => {
+                    let (a, c) = t.coefficients(e0, e0_inv);
+                    for ((v, up), down) in p.now_v[r.clone()].iter_mut().zip(&p.up[r.clone()]).zip(&p.down[r]) {
+                        *v = a * up + c * down;
+                    }
+                }
+                None => {
+                    let exps = (&p.up[r.clone()], &p.down[r.clone()]);
+                    evaluate_block(&mut p.now_v[r.clone()], &p.offset_m[r], exps, &st[first..], block_exp)
+                }
             }
         }
     }
@@ -331,8 +348,9 @@ impl RailRecorder {
                     self.close(q, start);
                 }
             }
-            let p = &mut self.pos;
-            (p.max_floor_v[s], p.min_ceiling_v[s], p.open[s]) = (floor, ceiling, open);
+            let lt = self.long_term_v;
+            self.pos.blocks[s].quiet_v =
+                if open > 0 { (f64::INFINITY, f64::NEG_INFINITY) } else { (ceiling.max(-lt), floor.min(lt)) };
         }
     }
 
@@ -509,19 +527,25 @@ fn block_parts(
     ((lo, hi), (st.len() - 1, None))
 }
 
-/// The potentials of block `b`'s positions into `now_v`, from the stretches that meet it
-/// (`st`, from the first) and their exponentials at its start (`block_exp`).
-fn evaluate_block(p: &mut Positions, b: usize, st: &[RailStretch], block_exp: &[f64]) {
+/// The potentials at a block's positions (`offsets_m`, with their `up` and `down`
+/// exponentials) into `now_v`, from the stretches that meet it (`st`, from the first) and
+/// their exponentials at its start (`block_exp`).
+fn evaluate_block(
+    now_v: &mut [f64],
+    offsets_m: &[f64],
+    (up, down): (&[f64], &[f64]),
+    st: &[RailStretch],
+    block_exp: &[f64],
+) {
     let mut i = 0;
-    for q in p.first[b]..p.first[b + 1] {
-        let x = p.offset_m[q];
+    for (q, &x) in offsets_m.iter().enumerate() {
         while x > st[i].x1_m && i + 1 < block_exp.len() {
             i += 1;
         }
         let t = &st[i];
-        p.now_v[q] = if t.gamma_per_m() > 0.0 {
-            let (a, c) = t.coefficients_at_exp(block_exp[i]);
-            a * p.up[q] + c * p.down[q]
+        now_v[q] = if t.gamma_per_m() > 0.0 {
+            let (a, c) = t.coefficients(block_exp[i], 1.0 / block_exp[i]);
+            a * up[q] + c * down[q]
         } else {
             t.potential_v(x)
         };
@@ -544,11 +568,12 @@ mod tests {
             ..Default::default()
         };
         let p = &mut r.pos;
-        (p.first, p.span_blocks, p.breaks) = (vec![0, 1], vec![0, 1], vec![0.0, 0.0]);
+        (p.first, p.span_blocks) = (vec![0, 1], vec![0, 1]);
+        let quiet_v = (f64::INFINITY, f64::NEG_INFINITY);
+        p.blocks = vec![Block { from_m: 0.0, to_m: 0.0, grow: 1.0, shrink: 1.0, quiet_v }];
         (p.offset_m, p.track, p.s_m, p.now_v) = (vec![0.0], vec![0], vec![0.0], vec![0.0]);
         (p.min_v, p.max_v, p.min_t, p.max_t) = (vec![f64::INFINITY], vec![f64::NEG_INFINITY], vec![0.0], vec![0.0]);
         (p.since_s, p.peak_v) = (vec![f64::NAN], vec![0.0]);
-        (p.max_floor_v, p.min_ceiling_v, p.open) = (vec![f64::NEG_INFINITY], vec![f64::INFINITY], vec![0]);
         p.evaluated = vec![true];
         r
     }

@@ -102,12 +102,16 @@ pub struct RailStretch {
     exp_theta: f64,
     /// β/α: e^{2γ(x − x0)} at its one extremum (where it is positive).
     turn: f64,
+    /// What covers the rounding of its evaluations (V): its terms are at most about
+    /// |v₀| + |v₁| over θ, at θ >= 1e-3.
+    margin: f64,
 }
 
 impl RailStretch {
     /// The stretch of a return with `r_per_m` and `g_per_m` between its two nodes.
     pub(crate) fn new((x0_m, v0): (f64, f64), (x1_m, v1): (f64, f64), r_per_m: f64, g_per_m: f64) -> RailStretch {
-        let mut s = RailStretch { x0_m, x1_m, v0, v1, r_per_m, g_per_m, ..Default::default() };
+        let margin = 1e-11 * (v0.abs() + v1.abs());
+        let mut s = RailStretch { x0_m, x1_m, v0, v1, r_per_m, g_per_m, margin, ..Default::default() };
         let gamma = gamma(r_per_m, g_per_m);
         let t = gamma * (x1_m - x0_m);
         if EXP_FORM_THETA.contains(&t) {
@@ -147,11 +151,11 @@ impl RailStretch {
         self.alpha * e + self.beta * e_inv
     }
 
-    /// The potential where e^{γ(x − x0)} = `e` as (A, B) with v = A·e^{γ(x − x_e)} +
-    /// B·e^{−γ(x − x_e)} about that place x_e, for a stretch with γ > 0.
+    /// The profile about the place x_e where e^{γ(x − x0)} = `e` (and 1/e = `e_inv`), for a
+    /// stretch with γ > 0: (A, B) with v = A·e^{γ(x − x_e)} + B·e^{−γ(x − x_e)}.
     #[inline]
-    pub(crate) fn coefficients_at_exp(&self, e: f64) -> (f64, f64) {
-        (self.alpha * e, self.beta / e)
+    pub(crate) fn coefficients(&self, e: f64, e_inv: f64) -> (f64, f64) {
+        (self.alpha * e, self.beta * e_inv)
     }
 
     /// The potential at `x_m` (clamped to the stretch, V).
@@ -179,29 +183,20 @@ impl RailStretch {
             // Convex where positive, concave where negative: never beyond its nodes and 0.
             (self.v0.min(self.v1).min(0.0), self.v0.max(self.v1).max(0.0))
         };
-        let m = self.margin();
-        (lo - m, hi + m)
+        (lo - self.margin, hi + self.margin)
     }
 
     /// The lowest and highest potential (V) between two places of a stretch with γ > 0,
     /// each given as (e^{γ(x − x0)}, its potential), widened as [`range_v`](Self::range_v).
     #[inline]
     pub(crate) fn range_between(&self, (ea, va): (f64, f64), (eb, vb): (f64, f64)) -> (f64, f64) {
-        let (mut lo, mut hi) = (va.min(vb), va.max(vb));
+        let (mut lo, mut hi) = if va < vb { (va, vb) } else { (vb, va) };
         // One extremum at most, where e^{2γ(x − x0)} = β/α.
         if self.turn > ea * ea && self.turn < eb * eb {
             let v = 2.0 * self.alpha.signum() * (self.alpha * self.beta).sqrt();
-            (lo, hi) = (lo.min(v), hi.max(v));
+            (lo, hi) = (if v < lo { v } else { lo }, if v > hi { v } else { hi });
         }
-        let m = self.margin();
-        (lo - m, hi + m)
-    }
-
-    /// What covers the rounding of the profile's evaluations (V): its terms are at most
-    /// about |v₀| + |v₁| over θ, at θ >= 1e-3.
-    #[inline]
-    fn margin(&self) -> f64 {
-        1e-11 * (self.v0.abs() + self.v1.abs())
+        (lo - self.margin, hi + self.margin)
     }
 }
 
