@@ -50,6 +50,19 @@ pub(crate) fn shunt_s(r_per_m: f64, g_per_m: f64, len_m: f64) -> f64 {
     }
 }
 
+/// The π of a stretch: ([`series_s`], [`shunt_s`]), their hyperbolic functions from one
+/// e^θ − 1 where 0 < θ < 20 (the same numbers as those two to rounding; without leakage
+/// exactly theirs).
+#[inline]
+pub(crate) fn pi_s(r_per_m: f64, g_per_m: f64, len_m: f64) -> (f64, f64) {
+    let t = theta(r_per_m, g_per_m, len_m);
+    if g_per_m == 0.0 || !(t > 0.0 && t < 20.0) {
+        return (series_s(r_per_m, g_per_m, len_m), shunt_s(r_per_m, g_per_m, len_m));
+    }
+    let h = Hyperbolic::of(t);
+    (t / h.sinh / (r_per_m * len_m), g_per_m * len_m * h.tanh_half / t)
+}
+
 /// sinh(a) / sinh(b) for 0 <= a <= b, b > 0, without overflow.
 #[inline]
 fn sinh_ratio(a: f64, b: f64) -> f64 {
@@ -343,5 +356,12 @@ mod tests {
         assert_eq!(shunt_s(r, 0.0, len), 0.0);
         // r = 0: the shunt lumped.
         assert_eq!(shunt_s(0.0, g, len), 0.5 * g * len);
+        // Both at once: the same to rounding; without leakage exactly.
+        for len in [1.0, 300.0, 3000.0, 40_000.0] {
+            let (series, shunt) = pi_s(r, g, len);
+            assert!((series - series_s(r, g, len)).abs() <= 1e-14 * series, "series at {len} m");
+            assert!((shunt - shunt_s(r, g, len)).abs() <= 1e-14 * shunt, "shunt at {len} m");
+            assert_eq!(pi_s(r, 0.0, len), (1.0 / (r * len), 0.0));
+        }
     }
 }

@@ -141,8 +141,10 @@ impl Workspace {
             // The return's segments as π's of a leaky line (1/(r·dx) and no shunt without
             // leakage); an ideal return's leakage is its span's, at its one unknown.
             let leak = if ir { 0.0 } else { net.return_earth_s_per_m[span.conductor as usize] };
-            let gr = |dx: f64| if ir { 0.0 } else { leaky::series_s(rr, leak, dx) };
-            let hr = |dx: f64| leaky::shunt_s(rr, leak, dx);
+            let pi = |dx: f64| {
+                let (series, shunt) = leaky::pi_s(rr, leak, dx);
+                (if ir { 0.0 } else { series }, shunt)
+            };
             let a = span.a as usize;
             let (xa, xb) = (net.points[a].offset_m, net.points[a + 1].offset_m);
             let [ca, ra, cb, rb] = span.vars;
@@ -154,8 +156,7 @@ impl Workspace {
             for n in first..first + cnt {
                 let x = ch.x_m[n];
                 ch.gc[n] = g(ic, rc, x - xprev);
-                ch.gr[n] = gr(x - xprev);
-                ch.hr[n] = hr(x - xprev);
+                (ch.gr[n], ch.hr[n]) = pi(x - xprev);
                 xprev = x;
                 let memo = self.loads[self.order[self.groups[n].first as usize] as usize];
                 if self.warm && memo.warm {
@@ -174,8 +175,7 @@ impl Workspace {
                 }
             }
             self.spans[s].last_contact_s = g(ic, rc, xb - xprev);
-            self.spans[s].last_return_s = gr(xb - xprev);
-            self.spans[s].last_return_shunt_s = hr(xb - xprev);
+            (self.spans[s].last_return_s, self.spans[s].last_return_shunt_s) = pi(xb - xprev);
         }
     }
 
