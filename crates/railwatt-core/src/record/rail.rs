@@ -272,7 +272,7 @@ impl RailRecorder {
                 Some((e0, e0_inv, v0)) if t.x1_m >= b1 => {
                     // Inside one stretch, from the previous block's end: products only.
                     let (e1, e1_inv) = (e0 * blk.grow, e0_inv * blk.shrink);
-                    let v1 = t.from_exps(e1, e1_inv);
+                    let v1 = t.at_exps(e1, e1_inv);
                     carried = Some((e1, e1_inv, v1));
                     (t.range_between((e0, v0), (e1, v1)), Some((e0, e0_inv)))
                 }
@@ -511,11 +511,11 @@ fn block_parts(
         let e1 = e0 * grow;
         block_exp.push(e0);
         // The part's ends: the stretch's nodes where they lie inside the block.
-        let a = if t.x0_m > b0 { (1.0, t.v0) } else { (e0, t.from_exp(e0)) };
+        let a = if t.x0_m > b0 { (1.0, t.v0) } else { (e0, t.at_exp(e0)) };
         let (z, next) = if t.x1_m < b1 {
             ((t.exp_theta(), t.v1), None)
         } else {
-            let v1 = t.from_exp(e1);
+            let v1 = t.at_exp(e1);
             ((e1, v1), Some((e1, 1.0 / e1, v1)))
         };
         let (l, h) = t.range_between(a, z);

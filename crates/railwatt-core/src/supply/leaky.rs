@@ -139,7 +139,7 @@ impl RailStretch {
         s
     }
 
-    /// γ (1/m) where the profile is [`from_exp`](Self::from_exp) of e^{γ(x − x0)}; 0 where
+    /// γ (1/m) where the profile is [`at_exp`](Self::at_exp) of e^{γ(x − x0)}; 0 where
     /// it is taken point by point.
     #[inline]
     pub fn gamma_per_m(&self) -> f64 {
@@ -154,13 +154,13 @@ impl RailStretch {
 
     /// The potential where e^{γ(x − x0)} = `e` (V), for a stretch with γ > 0.
     #[inline]
-    pub(crate) fn from_exp(&self, e: f64) -> f64 {
+    pub(crate) fn at_exp(&self, e: f64) -> f64 {
         self.alpha * e + self.beta / e
     }
 
     /// The same with 1/e given: `e_inv`.
     #[inline]
-    pub(crate) fn from_exps(&self, e: f64, e_inv: f64) -> f64 {
+    pub(crate) fn at_exps(&self, e: f64, e_inv: f64) -> f64 {
         self.alpha * e + self.beta * e_inv
     }
 
@@ -175,7 +175,7 @@ impl RailStretch {
     pub fn potential_v(&self, x_m: f64) -> f64 {
         let x = x_m.clamp(self.x0_m, self.x1_m);
         if self.gamma > 0.0 {
-            return self.from_exp((self.gamma * (x - self.x0_m)).exp());
+            return self.at_exp((self.gamma * (x - self.x0_m)).exp());
         }
         potential(self.v0, self.v1, self.r_per_m, self.g_per_m, self.x1_m - self.x0_m, x - self.x0_m)
     }
@@ -186,7 +186,7 @@ impl RailStretch {
         if self.gamma > 0.0 {
             let e = |x: f64| (self.gamma * (x - self.x0_m)).exp();
             let (ea, eb) = (e(xa_m), e(xb_m));
-            return self.range_between((ea, self.from_exp(ea)), (eb, self.from_exp(eb)));
+            return self.range_between((ea, self.at_exp(ea)), (eb, self.at_exp(eb)));
         }
         let (lo, hi) = if self.r_per_m * self.g_per_m == 0.0 {
             // Linear (or constant).
