@@ -139,8 +139,8 @@ impl RailStretch {
         s
     }
 
-    /// γ (1/m) where the profile is [`at_exp`](Self::at_exp) of e^{γ(x − x0)}; 0 where
-    /// it is taken point by point.
+    /// γ (1/m) where the profile is α e^{γ(x − x0)} + β e^{−γ(x − x0)}; 0 where it is
+    /// taken point by point.
     #[inline]
     pub fn gamma_per_m(&self) -> f64 {
         self.gamma
