@@ -364,4 +364,30 @@ mod tests {
             assert_eq!(pi_s(r, 0.0, len), (1.0 / (r * len), 0.0));
         }
     }
+
+    #[test]
+    fn a_stretch_range_is_its_profile_range() {
+        // θ from 0.002 to 12; nodes of one sign (an interior extremum) and of both.
+        for &(r, g, len) in &[(2e-5, 2.5e-3, 10.0), (2e-5, 2.5e-3, 2000.0), (1e-4, 1e-2, 1200.0)] {
+            for &(v0, v1) in &[(40.0, 15.0), (-30.0, 55.0), (-10.0, -70.0), (5.0, 5.0)] {
+                let t = RailStretch::new((100.0, v0), (100.0 + len, v1), r, g);
+                assert!(t.gamma_per_m() > 0.0);
+                for &(fa, fb) in &[(0.0, 1.0), (0.1, 0.4), (0.45, 0.55), (0.7, 1.0)] {
+                    let (xa, xb) = (100.0 + fa * len, 100.0 + fb * len);
+                    let (lo, hi) = t.range_v(xa, xb);
+                    let (mut seen_lo, mut seen_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                    for i in 0..=20_000 {
+                        let x = xa + (xb - xa) * i as f64 / 20_000.0;
+                        let v = t.potential_v(x);
+                        let want = potential(v0, v1, r, g, len, x - 100.0);
+                        assert!((v - want).abs() < 1e-12 * (v0.abs() + v1.abs()), "{v} vs {want}");
+                        (seen_lo, seen_hi) = (seen_lo.min(v), seen_hi.max(v));
+                    }
+                    let tol = 1e-9 * (v0.abs() + v1.abs());
+                    assert!(lo <= seen_lo && hi >= seen_hi, "{lo}..{hi} holds {seen_lo}..{seen_hi}");
+                    assert!(seen_lo - lo < tol && hi - seen_hi < tol, "{lo}..{hi} is {seen_lo}..{seen_hi}");
+                }
+            }
+        }
+    }
 }
