@@ -90,9 +90,27 @@ def limits_v(summary: dict[str, Any]) -> dict[str, float]:
     return {}
 
 
+#: Fixed margins of a figure (inches): room for tick labels of up to six characters and an
+#: axis label on the left, the x axis's labels below, a title above, and between panels
+#: (with their own x tick labels and title where they do not share the x axis). A layout
+#: engine finds the same room by measuring every text: a third of a day's report time.
+MARGIN_LEFT_IN, MARGIN_RIGHT_IN, MARGIN_TOP_IN, MARGIN_BOTTOM_IN = 0.9, 0.45, 0.4, 0.55
+GAP_SHARED_IN, GAP_OWN_X_IN = 0.3, 0.65
+
+
 def _figure(rows: int, height_in: float = 2.6, width_in: float = 9.0, sharex: bool = True) -> tuple[Figure, list[Any]]:
-    fig = Figure(figsize=(width_in, max(height_in * rows, 2.5)), layout="constrained")
+    h = max(height_in * rows, 2.5)
+    fig = Figure(figsize=(width_in, h))
     FigureCanvasAgg(fig)
+    gap = GAP_SHARED_IN if sharex else GAP_OWN_X_IN
+    panel = (h - MARGIN_TOP_IN - MARGIN_BOTTOM_IN - (rows - 1) * gap) / rows
+    fig.subplots_adjust(
+        left=MARGIN_LEFT_IN / width_in,
+        right=1.0 - MARGIN_RIGHT_IN / width_in,
+        top=1.0 - MARGIN_TOP_IN / h,
+        bottom=MARGIN_BOTTOM_IN / h,
+        hspace=gap / panel,
+    )
     axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
 
@@ -214,7 +232,8 @@ def _of(drawn: int, total: int, band: bool = False) -> str:
 def _legend(ax: Any, max_entries: int = 12) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if 0 < len(handles) <= max_entries:
-        ax.legend(handles, labels, fontsize="small", loc="best")
+        # A fixed place: "best" tries every place against every point of every line.
+        ax.legend(handles, labels, fontsize="small", loc="upper right")
 
 
 def _empty(message: str) -> Figure:
@@ -402,9 +421,7 @@ class PlotAccessor:
         substation losses. A gap between the two bars is drawn as "difference".
         """
         e = self._r.summary.get("energy_kwh") or {}
-        fig = Figure(figsize=(9.0, 5.0), layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.subplots()
+        fig, (ax,) = _figure(1, height_in=5.0)
         colors = {k: f"C{i % 10}" for i, k in enumerate(AUDIT_SOURCES + AUDIT_SINKS)}
         totals = []
         for x, (side, keys) in enumerate((("src", AUDIT_SOURCES), ("sink", AUDIT_SINKS))):
@@ -476,6 +493,55 @@ class PlotAccessor:
             ax.set_title(f"track {text(name)}", fontsize=9, loc="left")
         axes[0].legend(fontsize=8, loc="upper right")
         axes[-1].set_xlabel("position on the track (m)")
+        return fig
+
+    def stray_current(self, tracks: Sequence[str] | None = None, max_tracks: int = 8) -> Figure:
+        """The stray current over time (``stray_current.parquet``): the total leaving the
+        rails into earth, and per track, with the run's mean (docs/return-circuit.md)."""
+        df = self._r.stray_current
+        if df is None or len(df) == 0:
+            return _empty("No stray current: no return leaks to earth, or no step was recorded.")
+        names = _select(df["track"], tracks)[:max_tracks]
+        fig, (ax,) = _figure(1, height_in=3.2)
+        span = _span([df])
+        total = df.groupby("time_s", sort=True)["stray_current_a"].sum()
+        _plot(
+            ax,
+            total.index.to_numpy(float),
+            total.to_numpy(float),
+            span,
+            color="k",
+            lw=1.2,
+            label="all tracks",
+            gid="stray:total",
+        )
+        if len(names) > 1:
+            groups = {str(k): g.sort_values("time_s", kind="stable") for k, g in df.groupby("track", sort=False)}
+            for name in names:
+                g = groups[name]
+                _plot(
+                    ax,
+                    g["time_s"].to_numpy(float),
+                    g["stray_current_a"].to_numpy(float),
+                    span,
+                    lw=0.8,
+                    label=f"track {text(name)}",
+                    gid=f"stray:{name}",
+                )
+        mean_a = (self._r.summary.get("stray_current") or {}).get("mean_a")
+        if mean_a is not None:
+            ax.axhline(
+                float(mean_a),
+                color="tab:red",
+                ls="--",
+                lw=0.8,
+                label=f"mean of the run {float(mean_a):.3g} A",
+                gid="stray:mean",
+            )
+        ax.set_ylabel("stray current (A)")
+        ax.set_xlabel("time (s)")
+        ax.set_title("Stray current: what leaves the rails into earth")
+        _legend(ax)
         return fig
 
     def voltage_along_line(self, time_s: float) -> Figure:
@@ -559,4 +625,5 @@ class PlotAccessor:
             ax.set_title(text(f"track {names.get(track, track)}"), fontsize="medium")
         axes[-1].set_xlabel("position on track (m)")
         fig.suptitle(f"Voltage along the line at t = {t:g} s")
+        fig.subplots_adjust(top=1.0 - (MARGIN_TOP_IN + 0.3) / fig.get_figheight())
         return fig

@@ -23,12 +23,15 @@ from __future__ import annotations
 import json
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from railwatt import outdir, schema
 from railwatt.errors import InputError
@@ -45,12 +48,14 @@ STORAGE_COLUMNS = schema.columns("storage")
 WINDOW_COLUMNS = schema.columns("windows")
 TIMETABLE_COLUMNS = schema.columns("timetable")
 RAIL_POTENTIAL_COLUMNS = schema.columns("rail_potential")
+STRAY_CURRENT_COLUMNS = schema.columns("stray_current")
 TEXT_COLUMNS = (
     schema.id_columns("vehicles")
     | schema.id_columns("substations")
     | schema.id_columns("storage")
     | schema.id_columns("windows")
     | schema.id_columns("rail_potential")
+    | schema.id_columns("stray_current")
 )
 COUNT_COLUMNS = {c["name"] for table in schema.TABLES for c in schema.schema()[table] if c["kind"] == "count"}
 
@@ -73,12 +78,22 @@ def _check_table(df: pd.DataFrame, columns: list[str], what: str) -> pd.DataFram
     out = df.copy(deep=not _copy_on_write())
     for c in columns:
         if c in TEXT_COLUMNS:
-            out[c] = out[c].astype(str)
+            out[c] = _as_ids(out[c])
         elif c in COUNT_COLUMNS:
             out[c] = out[c].astype("int64")
         else:
             out[c] = out[c].astype("float64")
     return out
+
+
+def _as_ids(column: pd.Series) -> pd.Series:
+    """An id column as a categorical of text: kept where it is one (a run's tables, tables
+    read back), made from its values as text otherwise. Its categories are sorted, so that
+    it sorts and groups as the text does, and it compares equal to strings."""
+    dtype = column.dtype
+    if isinstance(dtype, pd.CategoricalDtype) and pd.api.types.is_string_dtype(dtype.categories):
+        return column
+    return column.astype(str).astype("category")
 
 
 def _check_timetable(df: pd.DataFrame) -> pd.DataFrame:
@@ -134,8 +149,10 @@ def json_safe(value: Any) -> Any:
 class Results:
     """The outcome of a run: ``vehicles`` and ``substations`` tables, ``summary``, ``network``,
     the optional ``storage`` table of wayside stores, ``windows`` table of trailing
-    windows, ``timetable`` table of timetabled runs and ``rail_potential`` table of the
-    rail potential's extremes along the tracks (where a return is connected to earth)."""
+    windows, ``timetable`` table of timetabled runs, ``rail_potential`` table of the
+    rail potential's extremes along the tracks (where a return is connected to earth) and
+    ``stray_current`` table of the stray current per step and track (where a return leaks
+    to earth)."""
 
     def __init__(
         self,
@@ -147,6 +164,7 @@ class Results:
         windows: pd.DataFrame | None = None,
         timetable: pd.DataFrame | None = None,
         rail_potential: pd.DataFrame | None = None,
+        stray_current: pd.DataFrame | None = None,
     ) -> None:
         self.vehicles = _check_table(vehicles, VEHICLE_COLUMNS, "vehicles table")
         self.substations = _check_table(substations, SUBSTATION_COLUMNS, "substations table")
@@ -157,6 +175,9 @@ class Results:
             None
             if rail_potential is None
             else _check_table(rail_potential, RAIL_POTENTIAL_COLUMNS, "rail potential table")
+        )
+        self.stray_current = (
+            None if stray_current is None else _check_table(stray_current, STRAY_CURRENT_COLUMNS, "stray current table")
         )
         if not isinstance(summary, dict) or not isinstance(network, dict):
             raise InputError("summary and network must be dicts")
@@ -187,7 +208,8 @@ class Results:
         report.html (and vehicles.csv, substations.csv when ``csv``) to ``dir``; with
         wayside stores also storage.parquet (and storage.csv); with a supply also
         windows.parquet; with a timetable also timetable.parquet (and timetable.csv); where a
-        return is connected to earth also rail_potential.parquet (and rail_potential.csv).
+        return is connected to earth also rail_potential.parquet (and rail_potential.csv), and
+        where it leaks to earth stray_current.parquet (and stray_current.csv).
 
         The files are written to a work folder beside ``dir`` that is put in place only once
         complete (see :mod:`railwatt.outdir`): a failed, interrupted or killed write leaves
@@ -206,31 +228,44 @@ class Results:
         _refuse_foreign(target)
         with outdir.WorkFolder(target) as work:
             tmp = work.path
-            self.vehicles.to_parquet(tmp / "vehicles.parquet", index=False)
-            self.substations.to_parquet(tmp / "substations.parquet", index=False)
-            if self.storage is not None:
-                self.storage.to_parquet(tmp / "storage.parquet", index=False)
-            if self.windows is not None:
-                self.windows.to_parquet(tmp / "windows.parquet", index=False)
-            if self.timetable is not None:
-                self.timetable.to_parquet(tmp / "timetable.parquet", index=False)
-            if self.rail_potential is not None:
-                self.rail_potential.to_parquet(tmp / "rail_potential.parquet", index=False)
-            if csv:
-                self.vehicles.to_csv(tmp / "vehicles.csv", index=False)
-                self.substations.to_csv(tmp / "substations.csv", index=False)
-                if self.storage is not None:
-                    self.storage.to_csv(tmp / "storage.csv", index=False)
-                if self.timetable is not None:
-                    self.timetable.to_csv(tmp / "timetable.csv", index=False)
-                if self.rail_potential is not None:
-                    self.rail_potential.to_csv(tmp / "rail_potential.csv", index=False)
-            _write_json(tmp / "summary.json", self.summary)
-            _write_json(tmp / "network.json", self.network)
-            write_report(self, tmp / "report.html")
+            # The Parquet files are written on a second thread (pyarrow releases the GIL)
+            # while the report is drawn; leaving the block waits for it, also on an error.
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="railwatt-parquet") as pool:
+                written = pool.submit(_write_parquet, self._parquet_frames(), tmp)
+                if csv:
+                    self._write_csv(tmp)
+                _write_json(tmp / "summary.json", self.summary)
+                _write_json(tmp / "network.json", self.network)
+                write_report(self, tmp / "report.html")
+                written.result()
             # Checked again where it counts: another process may have written meanwhile.
             work.put_in_place(check=lambda: _refuse_foreign(target))
         return target
+
+    def _parquet_frames(self) -> dict[str, pd.DataFrame]:
+        """Each table by the name of its Parquet file."""
+        frames = {
+            "vehicles.parquet": self.vehicles,
+            "substations.parquet": self.substations,
+            "storage.parquet": self.storage,
+            "windows.parquet": self.windows,
+            "timetable.parquet": self.timetable,
+            "rail_potential.parquet": self.rail_potential,
+            "stray_current.parquet": self.stray_current,
+        }
+        return {name: df for name, df in frames.items() if df is not None}
+
+    def _write_csv(self, folder: Path) -> None:
+        self.vehicles.to_csv(folder / "vehicles.csv", index=False)
+        self.substations.to_csv(folder / "substations.csv", index=False)
+        if self.storage is not None:
+            self.storage.to_csv(folder / "storage.csv", index=False)
+        if self.timetable is not None:
+            self.timetable.to_csv(folder / "timetable.csv", index=False)
+        if self.rail_potential is not None:
+            self.rail_potential.to_csv(folder / "rail_potential.csv", index=False)
+        if self.stray_current is not None:
+            self.stray_current.to_csv(folder / "stray_current.csv", index=False)
 
     @classmethod
     def read(cls, dir: str | os.PathLike[str]) -> Results:
@@ -252,7 +287,28 @@ class Results:
         timetable = pd.read_parquet(timetable_file) if timetable_file.is_file() else None
         rail_file = d / "rail_potential.parquet"
         rail_potential = pd.read_parquet(rail_file) if rail_file.is_file() else None
-        return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential)
+        stray_file = d / "stray_current.parquet"
+        stray_current = pd.read_parquet(stray_file) if stray_file.is_file() else None
+        return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential, stray_current)
+
+
+#: Rows per Parquet row group. The writer holds a row group's encoded columns until it is
+#: written: 2**17 rows instead of pyarrow's 2**20 take the recorded day's `railwatt run`
+#: from 0.73 to 0.68 GB at its peak, and its tables from 70.2 to 68.4 MB (a dictionary
+#: per row group fits more columns' values; fewer rows per group would make them larger).
+PARQUET_ROW_GROUP_ROWS = 2**17
+
+
+def arrow_table(df: pd.DataFrame) -> pa.Table:
+    """A table as Arrow arrays over the frame's own buffers (nothing is copied), id columns
+    as dictionary arrays over their categories."""
+    return pa.Table.from_pandas(df, preserve_index=False)
+
+
+def _write_parquet(frames: dict[str, pd.DataFrame], folder: Path) -> None:
+    """Write each table to its Parquet file in ``folder`` (it only reads the frames)."""
+    for name, df in frames.items():
+        pq.write_table(arrow_table(df), folder / name, row_group_size=PARQUET_ROW_GROUP_ROWS)
 
 
 def _write_json(path: Path, data: Any) -> None:

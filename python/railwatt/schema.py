@@ -13,7 +13,7 @@ from typing import Any
 
 from railwatt import _core
 
-TABLES = ("vehicles", "substations", "storage", "windows", "timetable", "rail_potential")
+TABLES = ("vehicles", "substations", "storage", "windows", "timetable", "rail_potential", "stray_current")
 
 
 @cache
@@ -41,6 +41,9 @@ def markdown() -> str:
         "Generated from the kernel's column declarations (`crates/railwatt-core/src/record/columns.rs`)",
         "by `python -m railwatt.schema`; a test checks that this file is current.",
         "Each table has one row per element and recorded step (`record_every`).",
+        "Id columns (the timetable's are text) are pandas categoricals of their text, dictionary-encoded",
+        "in Parquet: they compare equal to strings and sort and group as text; `.map` maps their",
+        "categories (`.astype(str)` gives text).",
     ]
     files = {
         "vehicles": "vehicles.parquet",
@@ -50,6 +53,8 @@ def markdown() -> str:
         "timetable": "timetable.parquet, only with a `[timetable]`; one row per timetabled run and OCP",
         "rail_potential": "rail_potential.parquet, only where a return is connected to earth (docs/return-circuit.md); "
         "one row per position along a track, every `[supply.rail_potential] step_m` (10 m) and at every node",
+        "stray_current": "stray_current.parquet, only where a return leaks to earth (docs/return-circuit.md); "
+        "one row per recorded step and leaking track",
     }
     for table in TABLES:
         lines += ["", f"## `{table}` ({files[table]})", "", "| column | unit | meaning |", "|---|---|---|"]

@@ -13,17 +13,19 @@
 
 use std::collections::BTreeSet;
 
-/// Where a matrix entry lives in the factor's storage.
+/// Where a matrix entry lives in the factor's storage: a position of its entries (first a
+/// sink for the entries that involve a grounded or inactive unknown, then the strictly
+/// lower values, then the diagonal), and whether the value is added twice (an off-diagonal
+/// pair whose two unknowns are one, merged). A stamp is one addition, without a branch.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Slot {
-    /// The entry involves a grounded or inactive unknown: drop it.
-    None,
-    /// A diagonal entry.
-    Diag(u32),
-    /// An off-diagonal pair whose two unknowns are one (merged): add twice to the diagonal.
-    Diag2(u32),
-    /// A strictly lower entry at this position of the value array.
-    Off(u32),
+pub(crate) struct Slot {
+    at: u32,
+    twice: bool,
+}
+
+impl Slot {
+    /// An entry that is dropped (its value goes to the sink, which nothing reads).
+    pub(crate) const NONE: Slot = Slot { at: 0, twice: false };
 }
 
 /// The symbolic factorisation: the pattern of L for unknowns numbered in elimination order.
@@ -33,25 +35,36 @@ pub(crate) struct LdlPattern {
     /// Column structure of L: rows `row_idx[col_ptr[j]..col_ptr[j+1]]` of column j, sorted.
     col_ptr: Vec<u32>,
     row_idx: Vec<u32>,
-    /// Row structure of L: for row j, the positions p (into the values) of its entries
-    /// `L[j,k]`, k < j, and their columns k.
+    /// Row structure of L: for row j, its entries `rows[row_ptr[j]..row_ptr[j+1]]`, in
+    /// the order `LdlFactor::factor` updates column j from them.
     row_ptr: Vec<u32>,
-    row_pos: Vec<u32>,
-    row_col: Vec<u32>,
+    rows: Vec<RowEntry>,
     /// Where each update of the factorisation lands, in the order `LdlFactor::factor`
     /// makes them: for row j's entry L[j,k] at p, the entries of column k below it,
-    /// `p + 1..col_ptr[k + 1]`, each subtract from this position of column j. Computed
-    /// once, so the numeric factorisation needs no dense scratch column to scatter into.
+    /// `p + 1..col_ptr[k + 1]`, each subtract from this position of column j (counted from
+    /// the column's first entry). Computed once, so the numeric factorisation needs no
+    /// dense scratch column to scatter into.
     update_pos: Vec<u32>,
+}
+
+/// One entry L[j,k] of row j: where it is, its column, and the entries of column k below
+/// it (`p + 1..below_end`), which update column j. One record, so the factorisation reads
+/// one array per entry instead of four.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowEntry {
+    p: u32,
+    k: u32,
+    below_end: u32,
 }
 
 /// The numeric half: a matrix with the pattern's structure, assembled, then factored in place.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct LdlFactor {
-    /// Strictly lower values: A's on input, L's after `factor`.
-    val: Vec<f64>,
-    /// Diagonal: A's on input, D's after `factor`.
-    diag: Vec<f64>,
+    /// The sink, the strictly lower values and the diagonal (see [`Slot`]): A's on input,
+    /// L's and D's after `factor`.
+    entries: Vec<f64>,
+    /// Number of strictly lower values.
+    nnz: usize,
     /// Negative pivots of the last successful `factor`: the matrix's negative eigenvalues
     /// (Sylvester's law of inertia), 0 when it is positive definite.
     negative: u32,
@@ -135,30 +148,26 @@ impl LdlPattern {
         }
         let row_ptr = count.clone();
         let mut fill = count;
-        let mut row_pos = vec![0u32; row_idx.len()];
-        let mut row_col = vec![0u32; row_idx.len()];
+        let mut rows = vec![RowEntry::default(); row_idx.len()];
         for k in 0..n {
             for p in col_ptr[k]..col_ptr[k + 1] {
                 let r = row_idx[p as usize] as usize;
-                let q = fill[r] as usize;
-                row_pos[q] = p;
-                row_col[q] = k as u32;
+                rows[fill[r] as usize] = RowEntry { p, k: k as u32, below_end: col_ptr[k + 1] };
                 fill[r] += 1;
             }
         }
         let mut update_pos = Vec::new();
         for j in 0..n {
             let column_j = &row_idx[col_ptr[j] as usize..col_ptr[j + 1] as usize];
-            for q in row_ptr[j] as usize..row_ptr[j + 1] as usize {
-                let (p, k) = (row_pos[q] as usize, row_col[q] as usize);
-                for &r in &row_idx[p + 1..col_ptr[k + 1] as usize] {
+            for e in &rows[row_ptr[j] as usize..row_ptr[j + 1] as usize] {
+                for &r in &row_idx[e.p as usize + 1..e.below_end as usize] {
                     // Fill makes every later row of column k a row of column j.
                     let at = column_j.binary_search(&r).expect("symbolic fill");
-                    update_pos.push(col_ptr[j] + at as u32);
+                    update_pos.push(at as u32);
                 }
             }
         }
-        LdlPattern { n, col_ptr, row_idx, row_ptr, row_pos, row_col, update_pos }
+        LdlPattern { n, col_ptr, row_idx, row_ptr, rows, update_pos }
     }
 
     /// Number of unknowns.
@@ -174,24 +183,25 @@ impl LdlPattern {
     /// Slot of entry (i, j); `u32::MAX` stands for an unknown that is not in the system.
     pub(crate) fn slot(&self, i: u32, j: u32) -> Slot {
         if i == u32::MAX || j == u32::MAX {
-            return Slot::None;
+            return Slot::NONE;
         }
         if i == j {
-            return Slot::Diag(i);
+            return Slot { at: (1 + self.nnz()) as u32 + i, twice: false };
         }
         let (r, c) = if i > j { (i, j) } else { (j, i) };
         let lo = self.col_ptr[c as usize] as usize;
         let hi = self.col_ptr[c as usize + 1] as usize;
         match self.row_idx[lo..hi].binary_search(&r) {
-            Ok(k) => Slot::Off((lo + k) as u32),
+            Ok(k) => Slot { at: (1 + lo + k) as u32, twice: false },
             Err(_) => panic!("entry ({i},{j}) outside the symbolic pattern"),
         }
     }
 
-    /// Slot for an off-diagonal pair (i, j) of a symmetric stamp; merged unknowns give Diag2.
+    /// Slot for an off-diagonal pair (i, j) of a symmetric stamp; merged unknowns give
+    /// their diagonal, added twice.
     pub(crate) fn pair_slot(&self, i: u32, j: u32) -> Slot {
         if i != u32::MAX && i == j {
-            Slot::Diag2(i)
+            Slot { twice: true, ..self.slot(i, i) }
         } else {
             self.slot(i, j)
         }
@@ -201,7 +211,7 @@ impl LdlPattern {
 impl LdlFactor {
     /// Zero values for `pattern`.
     pub(crate) fn new(pattern: &LdlPattern) -> LdlFactor {
-        LdlFactor { val: vec![0.0; pattern.nnz()], diag: vec![0.0; pattern.n], negative: 0 }
+        LdlFactor { entries: vec![0.0; 1 + pattern.nnz() + pattern.n], nnz: pattern.nnz(), negative: 0 }
     }
 
     /// Number of negative pivots (eigenvalues) of the matrix last factored.
@@ -211,43 +221,46 @@ impl LdlFactor {
 
     /// Clears values before assembly.
     pub(crate) fn clear(&mut self) {
-        self.val.fill(0.0);
-        self.diag.fill(0.0);
+        self.entries.fill(0.0);
     }
 
     /// Adds `v` to the entry at `s` (the lower entry for an off-diagonal pair).
     #[inline]
     pub(crate) fn add(&mut self, s: Slot, v: f64) {
-        match s {
-            Slot::None => {}
-            Slot::Diag(i) => self.diag[i as usize] += v,
-            Slot::Diag2(i) => self.diag[i as usize] += 2.0 * v,
-            Slot::Off(p) => self.val[p as usize] += v,
-        }
+        self.entries[s.at as usize] += if s.twice { 2.0 * v } else { v };
+    }
+
+    /// The strictly lower values and the diagonal.
+    fn values(&self) -> (&[f64], &[f64]) {
+        self.entries[1..].split_at(self.nnz)
     }
 
     /// Numeric factorisation in place (left-looking). Returns false on a vanishing pivot.
-    /// Column j accumulates its updates in place, at the positions the pattern lists.
+    /// Column j accumulates its updates in place, at the positions the pattern lists; the
+    /// columns before it, which it reads, and column j are disjoint parts of the values.
     pub(crate) fn factor(&mut self, pattern: &LdlPattern) -> bool {
-        let LdlPattern { n, col_ptr, row_ptr, row_pos, row_col, update_pos, .. } = pattern;
-        let (val, diag) = (&mut self.val, &mut self.diag);
+        let LdlPattern { n, col_ptr, row_ptr, rows, update_pos, .. } = pattern;
+        let (val, diag) = self.entries[1..].split_at_mut(self.nnz);
         let mut negative = 0;
         let mut next = 0;
         for j in 0..*n {
+            let (start, end) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+            let (done, rest) = val.split_at_mut(start);
+            let column = &mut rest[..end - start];
             let mut d = diag[j];
             let mut scale = d.abs();
-            for q in row_ptr[j] as usize..row_ptr[j + 1] as usize {
-                let p = row_pos[q] as usize;
-                let k = row_col[q] as usize;
-                let l_jk = val[p];
-                let t = l_jk * diag[k];
+            for e in &rows[row_ptr[j] as usize..row_ptr[j + 1] as usize] {
+                let l_jk = done[e.p as usize];
+                let t = l_jk * diag[e.k as usize];
                 d -= l_jk * t;
-                scale = scale.max((l_jk * t).abs());
-                let below = p + 1..col_ptr[k + 1] as usize;
+                // As `f64::max` (a NaN term is passed over), without its branches.
+                let a = (l_jk * t).abs();
+                scale = if a > scale { a } else { scale };
+                let below = &done[e.p as usize + 1..e.below_end as usize];
                 let targets = &update_pos[next..next + below.len()];
                 next += below.len();
-                for (pp, &at) in below.zip(targets) {
-                    val[at as usize] -= val[pp] * t;
+                for (l, &at) in below.iter().zip(targets) {
+                    column[at as usize] -= l * t;
                 }
             }
             if !(d.abs() > 1e-13 * scale) || !d.is_finite() {
@@ -256,7 +269,7 @@ impl LdlFactor {
             diag[j] = d;
             negative += (d < 0.0) as u32;
             let inv = 1.0 / d;
-            for v in &mut val[col_ptr[j] as usize..col_ptr[j + 1] as usize] {
+            for v in column.iter_mut() {
                 *v *= inv;
             }
         }
@@ -267,21 +280,27 @@ impl LdlFactor {
     /// Solves L D Lᵀ x = b in place (b on input, x on output), after `factor`.
     pub(crate) fn solve(&self, pattern: &LdlPattern, x: &mut [f64]) {
         let LdlPattern { n, col_ptr, row_idx, .. } = pattern;
-        for j in 0..*n {
+        let n = *n;
+        let (val, diag) = self.values();
+        let column = |j: usize| {
+            let (a, b) = (col_ptr[j] as usize, col_ptr[j + 1] as usize);
+            row_idx[a..b].iter().zip(&val[a..b])
+        };
+        for j in 0..n {
             let xj = x[j];
             if xj != 0.0 {
-                for p in col_ptr[j] as usize..col_ptr[j + 1] as usize {
-                    x[row_idx[p] as usize] -= self.val[p] * xj;
+                for (&r, &l) in column(j) {
+                    x[r as usize] -= l * xj;
                 }
             }
         }
-        for j in 0..*n {
-            x[j] /= self.diag[j];
+        for (xj, d) in x[..n].iter_mut().zip(diag) {
+            *xj /= d;
         }
-        for j in (0..*n).rev() {
+        for j in (0..n).rev() {
             let mut s = x[j];
-            for p in col_ptr[j] as usize..col_ptr[j + 1] as usize {
-                s -= self.val[p] * x[row_idx[p] as usize];
+            for (&r, &l) in column(j) {
+                s -= l * x[r as usize];
             }
             x[j] = s;
         }
@@ -310,8 +329,8 @@ mod tests {
         for (e, &(a, b)) in edges.iter().enumerate() {
             let g = 1.0 + e as f64;
             let (na, nb) = (inv[a as usize], inv[b as usize]);
-            ldl.add(Slot::Diag(na), g);
-            ldl.add(Slot::Diag(nb), g);
+            ldl.add(pattern.slot(na, na), g);
+            ldl.add(pattern.slot(nb, nb), g);
             ldl.add(pattern.pair_slot(na, nb), -g);
             dense[a as usize][a as usize] += g;
             dense[b as usize][b as usize] += g;
@@ -319,7 +338,7 @@ mod tests {
             dense[b as usize][a as usize] -= g;
         }
         for i in 0..n {
-            ldl.add(Slot::Diag(inv[i]), 0.5);
+            ldl.add(pattern.slot(inv[i], inv[i]), 0.5);
             dense[i][i] += 0.5;
         }
         assert!(ldl.factor(&pattern));
