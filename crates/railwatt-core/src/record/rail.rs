@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use super::columns::{RailPotentialTable, StrayCurrentColumns, StrayCurrentRow};
 use crate::build::Simulation;
-use crate::supply::{Solution, SupplyNetwork};
+use crate::supply::{RailStretch, Solution, SupplyNetwork};
 
 /// The exceedances kept in the summary: the worst by peak over limit.
 pub const MAX_LISTED_EXCEEDANCES: usize = 100;
@@ -118,20 +118,17 @@ struct Positions {
     /// Per block of positions (along one span of the network), its positions:
     /// `first[b]..first[b + 1]`.
     first: Vec<usize>,
-    /// Per span of the network, its blocks `span_blocks[s]..span_blocks[s + 1]`, and the
-    /// offsets between them (its blocks' first positions, then its last position):
-    /// `breaks[span_blocks[s] + s..span_blocks[s + 1] + s + 1]`.
+    /// Per span of the network, its blocks `span_blocks[s]..span_blocks[s + 1]`.
     span_blocks: Vec<usize>,
-    breaks: Vec<f64>,
-    /// Per block: the least of its positions' highest potentials and the largest of their
-    /// lowest (V), its open episodes, whether this step's potentials are in `now_v`, and
-    /// this step's bounds. A block whose bounds lie within those, below the long-term limit
-    /// and with no open episode changes nothing: its positions are not evaluated.
-    max_floor_v: Vec<f64>,
-    min_ceiling_v: Vec<f64>,
-    open: Vec<u32>,
+    /// Per block, where it lies and what decides whether it is evaluated.
+    blocks: Vec<Block>,
+    /// Per block, whether this step's potentials are in `now_v`.
     evaluated: Vec<bool>,
-    bounds: Vec<(f64, f64)>,
+    /// Per position, e^{±γ·(its distance from its block's start)}, γ its span's
+    /// ([`SupplyNetwork::span_rail_gamma_per_m`]): a stretch's exponentials there, by
+    /// products.
+    up: Vec<f64>,
+    down: Vec<f64>,
     offset_m: Vec<f64>,
     track: Vec<u32>,
     s_m: Vec<f64>,
@@ -145,6 +142,23 @@ struct Positions {
     peak_v: Vec<f64>,
 }
 
+/// A block of positions along one span.
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    /// Its first position and the next block's (or its span's last position), m from the
+    /// conductor's start: its positions lie in between.
+    from_m: f64,
+    to_m: f64,
+    /// e^{±γ·(to_m − from_m)}.
+    grow: f64,
+    shrink: f64,
+    /// The range (V) within which its potentials change nothing: the largest of its
+    /// positions' lowest potentials to the least of their highest, within the long-term
+    /// limit; empty while an episode is open. A block whose range this step lies within it
+    /// is not evaluated.
+    quiet_v: (f64, f64),
+}
+
 /// What the recorder keeps of the return circuit.
 #[derive(Debug, Clone, Default)]
 pub struct RailRecorder {
@@ -154,6 +168,11 @@ pub struct RailRecorder {
     limits: Vec<(f64, f64)>,
     long_term_v: f64,
     pos: Positions,
+    /// This step's stretches of the span being read.
+    stretches: Vec<RailStretch>,
+    /// e^{γ(x − x0)} at the block's start, per stretch that meets it (from the block's
+    /// first one).
+    block_exp: Vec<f64>,
     exceedances: Vec<(f64, usize, f64, f64, f64, f64)>,
     exceedance_count: u64,
     seen_step: bool,
@@ -195,24 +214,30 @@ impl RailRecorder {
                 xs.push(to_m);
             }
             xs.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
-            for block in xs.chunks(BLOCK) {
-                pos.breaks.push(block[0].clamp(from_m, to_m));
+            let gamma = el.network.span_rail_gamma_per_m(s);
+            for (i, block) in xs.chunks(BLOCK).enumerate() {
+                let b0 = block[0].clamp(from_m, to_m);
                 for &x in block {
-                    pos.offset_m.push(x.clamp(from_m, to_m));
+                    let x_in = x.clamp(from_m, to_m);
+                    pos.offset_m.push(x_in);
+                    pos.up.push((gamma * (x_in - b0)).exp());
+                    pos.down.push((-gamma * (x_in - b0)).exp());
                     pos.track.push(place.track as u32);
                     pos.s_m.push(place.from_m + x);
                 }
+                let b1 = xs.get((i + 1) * BLOCK).unwrap_or(&xs[xs.len() - 1]).clamp(from_m, to_m);
+                pos.blocks.push(Block {
+                    from_m: b0,
+                    to_m: b1,
+                    grow: (gamma * (b1 - b0)).exp(),
+                    shrink: (-gamma * (b1 - b0)).exp(),
+                    quiet_v: (f64::INFINITY, f64::NEG_INFINITY),
+                });
                 pos.first.push(pos.offset_m.len());
             }
-            pos.breaks.push(xs[xs.len() - 1].clamp(from_m, to_m));
             pos.span_blocks.push(pos.first.len() - 1);
         }
-        let nb = pos.first.len() - 1;
-        pos.max_floor_v = vec![f64::NEG_INFINITY; nb];
-        pos.min_ceiling_v = vec![f64::INFINITY; nb];
-        pos.open = vec![0; nb];
-        pos.evaluated = vec![false; nb];
-        pos.bounds = vec![(0.0, 0.0); nb];
+        pos.evaluated = vec![false; pos.blocks.len()];
         let n = pos.offset_m.len();
         pos.now_v = vec![0.0; n];
         pos.min_v = vec![f64::INFINITY; n];
@@ -248,26 +273,62 @@ impl RailRecorder {
         }
     }
 
-    /// This step's rail potentials at every position, after the solve.
+    /// This step's rail potentials at the positions of every block whose range could
+    /// move its extremes or episodes, after the solve.
     pub fn supply_network(&mut self, network: &SupplyNetwork) {
         if !self.active {
             return;
         }
-        let p = &mut self.pos;
-        for s in 0..p.span_blocks.len() - 1 {
-            let blocks = p.span_blocks[s]..p.span_blocks[s + 1];
-            let breaks = &p.breaks[blocks.start + s..blocks.end + s + 1];
-            network.span_rail_bounds(s, breaks, &mut p.bounds[blocks.clone()]);
-            for b in blocks {
-                let (lo, hi) = p.bounds[b];
-                let quiet = lo >= p.min_ceiling_v[b]
-                    && hi <= p.max_floor_v[b]
-                    && hi.max(-lo) <= self.long_term_v
-                    && p.open[b] == 0;
-                p.evaluated[b] = !quiet;
-                if !quiet {
-                    let r = p.first[b]..p.first[b + 1];
-                    network.span_rail_profile(s, &p.offset_m[r.clone()], &mut p.now_v[r]);
+        for s in 0..self.pos.span_blocks.len() - 1 {
+            network.span_rail_stretches(s, &mut self.stretches);
+            self.read_span(s);
+        }
+    }
+
+    /// Span `s`'s blocks from its stretches: each one's range, and where it is not quiet
+    /// its positions.
+    fn read_span(&mut self, s: usize) {
+        let (p, st, block_exp) = (&mut self.pos, &self.stretches, &mut self.block_exp);
+        let range = p.span_blocks[s]..p.span_blocks[s + 1];
+        // The first stretch that meets the block and, when the previous block lay on it,
+        // its e^{γ(x − x0)}, inverse and potential at the block's start.
+        let (mut j, mut carried) = (0, None);
+        for (b, blk) in range.clone().zip(&p.blocks[range]) {
+            let (b0, b1) = (blk.from_m, blk.to_m);
+            while j + 1 < st.len() && st[j].x1_m <= b0 {
+                (j, carried) = (j + 1, None);
+            }
+            let (first, t) = (j, &st[j]);
+            let ((lo, hi), inside) = match carried {
+                Some((e0, e0_inv, v0)) if t.x1_m >= b1 => {
+                    // Inside one stretch, from the previous block's end: products only.
+                    let (e1, e1_inv) = (e0 * blk.grow, e0_inv * blk.shrink);
+                    let v1 = t.at_exps(e1, e1_inv);
+                    carried = Some((e1, e1_inv, v1));
+                    (t.range_between((e0, v0), (e1, v1)), Some((e0, e0_inv)))
+                }
+                _ => {
+                    let (range, next) = block_parts(st, j, b0, b1, blk.grow, block_exp);
+                    (j, carried) = next;
+                    (range, None)
+                }
+            };
+            let quiet = lo >= blk.quiet_v.0 && hi <= blk.quiet_v.1;
+            p.evaluated[b] = !quiet;
+            if quiet {
+                continue;
+            }
+            let r = p.first[b]..p.first[b + 1];
+            match inside {
+                Some((e0, e0_inv)) => {
+                    let (a, c) = t.coefficients(e0, e0_inv);
+                    for ((v, up), down) in p.now_v[r.clone()].iter_mut().zip(&p.up[r.clone()]).zip(&p.down[r]) {
+                        *v = a * up + c * down;
+                    }
+                }
+                None => {
+                    let exps = (&p.up[r.clone()], &p.down[r.clone()]);
+                    evaluate_block(&mut p.now_v[r.clone()], &p.offset_m[r], exps, &st[first..], block_exp)
                 }
             }
         }
@@ -322,8 +383,9 @@ impl RailRecorder {
                     self.close(q, start);
                 }
             }
-            let p = &mut self.pos;
-            (p.max_floor_v[s], p.min_ceiling_v[s], p.open[s]) = (floor, ceiling, open);
+            let lt = self.long_term_v;
+            self.pos.blocks[s].quiet_v =
+                if open > 0 { (f64::INFINITY, f64::NEG_INFINITY) } else { (ceiling.max(-lt), floor.min(lt)) };
         }
     }
 
@@ -464,6 +526,77 @@ impl RailRecorder {
     }
 }
 
+/// The range (V) over block `b0..b1` (whose e^{γ·length} is `grow`) of the stretches
+/// from `j` on that meet it, their e^{γ(x − x0)} at `b0` into `block_exp`; and the
+/// stretch that meets the next block first with, when it continues, its exponential,
+/// inverse and potential at `b1`.
+#[allow(clippy::type_complexity)]
+fn block_parts(
+    st: &[RailStretch],
+    j: usize,
+    b0: f64,
+    b1: f64,
+    grow: f64,
+    block_exp: &mut Vec<f64>,
+) -> ((f64, f64), (usize, Option<(f64, f64, f64)>)) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    block_exp.clear();
+    for (k, t) in st.iter().enumerate().skip(j) {
+        let ends = t.x1_m >= b1 || k + 1 == st.len();
+        if t.gamma_per_m() == 0.0 {
+            let (l, h) = t.range_v(b0.max(t.x0_m), b1.min(t.x1_m));
+            (lo, hi) = (lo.min(l), hi.max(h));
+            block_exp.push(f64::NAN);
+            if ends {
+                return ((lo, hi), (k, None));
+            }
+            continue;
+        }
+        let e0 = (t.gamma_per_m() * (b0 - t.x0_m)).exp();
+        let e1 = e0 * grow;
+        block_exp.push(e0);
+        // The part's ends: the stretch's nodes where they lie inside the block.
+        let a = if t.x0_m > b0 { (1.0, t.v0) } else { (e0, t.at_exp(e0)) };
+        let (z, next) = if t.x1_m < b1 {
+            ((t.exp_theta(), t.v1), None)
+        } else {
+            let v1 = t.at_exp(e1);
+            ((e1, v1), Some((e1, 1.0 / e1, v1)))
+        };
+        let (l, h) = t.range_between(a, z);
+        (lo, hi) = (lo.min(l), hi.max(h));
+        if ends {
+            return ((lo, hi), (k, next));
+        }
+    }
+    ((lo, hi), (st.len() - 1, None))
+}
+
+/// The potentials at a block's positions (`offsets_m`, with their `up` and `down`
+/// exponentials) into `now_v`, from the stretches that meet it (`st`, from the first) and
+/// their exponentials at its start (`block_exp`).
+fn evaluate_block(
+    now_v: &mut [f64],
+    offsets_m: &[f64],
+    (up, down): (&[f64], &[f64]),
+    st: &[RailStretch],
+    block_exp: &[f64],
+) {
+    let mut i = 0;
+    for (q, &x) in offsets_m.iter().enumerate() {
+        while x > st[i].x1_m && i + 1 < block_exp.len() {
+            i += 1;
+        }
+        let t = &st[i];
+        now_v[q] = if t.gamma_per_m() > 0.0 {
+            let (a, c) = t.coefficients(block_exp[i], 1.0 / block_exp[i]);
+            a * up[q] + c * down[q]
+        } else {
+            t.potential_v(x)
+        };
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -480,12 +613,13 @@ mod tests {
             ..Default::default()
         };
         let p = &mut r.pos;
-        (p.first, p.span_blocks, p.breaks) = (vec![0, 1], vec![0, 1], vec![0.0, 0.0]);
+        (p.first, p.span_blocks) = (vec![0, 1], vec![0, 1]);
+        let quiet_v = (f64::INFINITY, f64::NEG_INFINITY);
+        p.blocks = vec![Block { from_m: 0.0, to_m: 0.0, grow: 1.0, shrink: 1.0, quiet_v }];
         (p.offset_m, p.track, p.s_m, p.now_v) = (vec![0.0], vec![0], vec![0.0], vec![0.0]);
         (p.min_v, p.max_v, p.min_t, p.max_t) = (vec![f64::INFINITY], vec![f64::NEG_INFINITY], vec![0.0], vec![0.0]);
         (p.since_s, p.peak_v) = (vec![f64::NAN], vec![0.0]);
-        (p.max_floor_v, p.min_ceiling_v, p.open) = (vec![f64::NEG_INFINITY], vec![f64::INFINITY], vec![0]);
-        (p.evaluated, p.bounds) = (vec![true], vec![(0.0, 0.0)]);
+        p.evaluated = vec![true];
         r
     }
 
