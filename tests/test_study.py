@@ -98,7 +98,7 @@ def _expected(run_cli, tmp_path: Path) -> dict[tuple[str, str], dict]:
         text = base.replace("mass_t = 55\n", f"mass_t = {mass}\n")
         for outage, t in (("", text), ("PS3", _out_of_service(text, "PS3"))):
             s = _run_alone(run_cli, tmp_path, f"{variant}-{outage or 'base'}", t)
-            out[(variant, outage)] = {k: v for k, v in flatten(s).items()}
+            out[(variant, outage)] = flatten(json.dumps(s))
     return out
 
 
@@ -372,7 +372,8 @@ def test_ctrl_c_keeps_the_cases_done_and_the_next_run_goes_on_from_them(tmp_path
     counts the cases kept and names their folder, no study tables are written, and the same
     command again reuses exactly those cases and gives the figures of an uninterrupted study."""
     _lightrail(tmp_path)
-    study = _study(tmp_path, '[[vary]]\nkey = "vehicles.tram.mass_t"\nfrom = 40\nto = 75\nstep = 5\n')
+    # 16 cases: enough that some are still to do when the signal comes after the first.
+    study = _study(tmp_path, '[[vary]]\nkey = "vehicles.tram.mass_t"\nfrom = 40\nto = 115\nstep = 5\n')
     out = tmp_path / "out"
     cases = out / "cases"
     cmd = [sys.executable, "-m", "railwatt.cli", "study", str(study), "--out", str(out), "--workers", "1", "--quiet"]
@@ -385,8 +386,8 @@ def test_ctrl_c_keeps_the_cases_done_and_the_next_run_goes_on_from_them(tmp_path
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
     kept = len(list(cases.glob("*.json")))
-    assert 1 <= kept < 8, err
-    assert f"{kept} of 8 cases are done and kept in {cases.absolute()}" in err
+    assert 1 <= kept < 16, err
+    assert f"{kept} of 16 cases are done and kept in {cases.absolute()}" in err
     assert "Traceback" not in err
     assert not (out / "variants.parquet").exists()
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)

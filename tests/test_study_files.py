@@ -144,3 +144,35 @@ def test_the_command_line_says_what_and_where_and_exits_2(folder, run_cli):
     assert code == 2
     assert "study.toml:3" in err and "Traceback" not in err
     assert not (folder / "out").exists()
+
+
+def test_a_summarys_row_holds_every_scalar_of_its_json_in_order():
+    """A case's row is its summary flattened: every scalar Python's own JSON reader finds,
+    under its key path, in the document's order, of the same type and value (floats bit
+    for bit), without lists and without the summary's status and failure."""
+    import json
+
+    import railwatt
+    from railwatt import _core
+    from railwatt.study import flatten
+
+    res = railwatt.Scenario.load(EXAMPLES / "paper-lightrail" / "scenario.toml").run(progress=False)
+    summary = dict(res.summary, status="complete", odd={"PS.3": {"x": -0.5}, "list": [1, 2]})
+    text = json.dumps(summary)
+    expected = {}
+
+    def walk(value, path):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                if not (not path and k in ("status", "failure")):
+                    walk(v, [*path, k])
+        elif not isinstance(value, list):
+            expected[_core.key_path(path)] = value
+
+    walk(json.loads(text), [])
+    got = flatten(text)
+    assert list(got.items()) == list(expected.items())
+    assert [type(v) for v in got.values()] == [type(v) for v in expected.values()]
+    assert got['odd."PS.3".x'] == -0.5 and "status" not in got and len(got) > 50
+    with pytest.raises(ValueError, match="not a JSON document"):
+        flatten("{")

@@ -58,6 +58,10 @@ def resolve_scenario(text: str, label: str, overrides_json: str) -> str:
 def key_path(names: Sequence[str]) -> str:
     """Names joined into a key path, quoted as in TOML where they are not bare."""
 
+def json_scalars(text: str, skip: Sequence[str]) -> dict[str, Any]:
+    """Every scalar of a JSON document by its key path, in the document's order, leaving
+    out arrays and the top-level keys in ``skip``; ValueError when it is not JSON."""
+
 @final
 class Infrastructure:
     """A railML infrastructure read from a file's bytes, to build scenarios on."""
@@ -122,6 +126,7 @@ __all__ = [
     "RailwattError",
     "Simulation",
     "inspect_railml",
+    "json_scalars",
     "key_path",
     "parse_study",
     "resolve_scenario",

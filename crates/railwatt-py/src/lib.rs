@@ -2,7 +2,7 @@
 //! exception mapping only. No model logic lives here.
 
 use pyo3::create_exception;
-use pyo3::exceptions::PyException;
+use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
 use railwatt_core::error::{Error, ErrorKind};
@@ -116,6 +116,27 @@ fn resolve_scenario(py: Python<'_>, text: &str, label: &str, overrides_json: &st
 fn key_path(names: Vec<String>) -> String {
     let parts: Vec<String> = names.iter().map(|n| railwatt_core::scenario::keypath::segment(n)).collect();
     parts.join(".")
+}
+
+/// Every scalar of a JSON document (a run's summary) by its key path, in the document's
+/// order, leaving out arrays and the top-level keys in `skip`.
+#[pyfunction]
+fn json_scalars<'py>(py: Python<'py>, text: &str, skip: Vec<String>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use railwatt_core::scenario::keypath::{scalars, Scalar};
+    let skip: Vec<&str> = skip.iter().map(String::as_str).collect();
+    let items = scalars(text, &skip).map_err(|e| PyValueError::new_err(format!("not a JSON document: {e}")))?;
+    let d = pyo3::types::PyDict::new(py);
+    for (path, value) in items {
+        match value {
+            Scalar::Null => d.set_item(path, py.None())?,
+            Scalar::Bool(v) => d.set_item(path, v)?,
+            Scalar::Int(v) => d.set_item(path, v)?,
+            Scalar::UInt(v) => d.set_item(path, v)?,
+            Scalar::Float(v) => d.set_item(path, v)?,
+            Scalar::Text(v) => d.set_item(path, v)?,
+        }
+    }
+    Ok(d)
 }
 
 /// A railML infrastructure read from a file's bytes, to build scenarios on.
@@ -363,6 +384,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(parse_study, m)?)?;
     m.add_function(wrap_pyfunction!(resolve_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(key_path, m)?)?;
+    m.add_function(wrap_pyfunction!(json_scalars, m)?)?;
     m.add_class::<Infrastructure>()?;
     m.add_class::<Simulation>()?;
     Ok(())

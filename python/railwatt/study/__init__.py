@@ -14,7 +14,6 @@ skips the cases done (by their ``case_hash``); at the end ``DIR/variants.parquet
 from __future__ import annotations
 
 import contextlib
-import functools
 import json
 import os
 import platform
@@ -216,7 +215,7 @@ def rows(spec: _spec.StudySpec, results: dict[str, dict[str, Any]]) -> pd.DataFr
 def _stored(result: dict[str, Any]) -> dict[str, Any]:
     """A stored case's result as a new one is held: its summary's scalars flattened."""
     summary = result.pop("summary", None)
-    result["flat"] = flatten(summary) if summary is not None else None
+    result["flat"] = flatten(json.dumps(summary)) if summary is not None else None
     return result
 
 
@@ -224,29 +223,11 @@ def _stored(result: dict[str, Any]) -> dict[str, Any]:
 _NOT_FLATTENED = {"status", "failure"}
 
 
-def flatten(summary: dict[str, Any]) -> dict[str, Any]:
-    """Every scalar of a summary by its key path (``voltage.min_v``,
-    ``substations.PS3.peak_current_a``, ids quoted where they are not bare)."""
-    out: dict[str, Any] = {}
-
-    def walk(value: dict[str, Any], prefix: str) -> None:
-        for k, v in value.items():
-            if isinstance(v, dict):
-                walk(v, _child(prefix, k))
-            elif not isinstance(v, list):
-                out[_child(prefix, k)] = v
-
-    walk({k: v for k, v in summary.items() if k not in _NOT_FLATTENED}, "")
-    return out
-
-
-@functools.cache
-def _child(prefix: str, name: str) -> str:
-    """The key path of ``name`` under ``prefix``, its segment written as every railwatt
-    message writes it (quoted where it is not a bare key). A study's cases share their
-    keys, so each path is made once."""
-    segment = _core.key_path([name])
-    return f"{prefix}.{segment}" if prefix else segment
+def flatten(summary_json: str) -> dict[str, Any]:
+    """Every scalar of a summary (its JSON text) by its key path (``voltage.min_v``,
+    ``substations.PS3.peak_current_a``, ids quoted where they are not bare), in the
+    summary's order, without its lists and its own ``status`` and ``failure``."""
+    return _core.json_scalars(summary_json, sorted(_NOT_FLATTENED))
 
 
 def _study_json(spec: _spec.StudySpec, reused: int, timing: dict[str, float]) -> dict[str, Any]:

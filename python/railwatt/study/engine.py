@@ -25,6 +25,9 @@ from railwatt import _core
 from railwatt.errors import RailwattError
 from railwatt.study.spec import Case, Inputs
 
+#: The summary's time without supply per vehicle, by key path: ``unsupplied_s.<vehicle>``.
+UNSUPPLIED = "unsupplied_s."
+
 #: The infrastructures this worker process has read, by the sha256 of their bytes.
 _INFRASTRUCTURES: dict[str, _core.Infrastructure] = {}
 
@@ -64,7 +67,7 @@ def run_case(inputs: Inputs, case: Case, keep_tables: bool) -> dict[str, Any]:
     except RailwattError as e:
         partial = getattr(e, "partial", None)
         text = partial["summary_json"] if partial is not None else None
-        flat = flatten(json.loads(text)) if text is not None else None
+        flat = flatten(text) if text is not None else None
         return {
             "status": "failed",
             "message": str(e),
@@ -77,14 +80,15 @@ def run_case(inputs: Inputs, case: Case, keep_tables: bool) -> dict[str, Any]:
     # Without kept tables only the summary goes back: its tables are not made at all.
     results = _results(raw, started) if keep_tables else None
     text = raw["summary_json"]
-    summary = json.loads(text)
-    unfed = {v: t for v, t in summary["unsupplied_s"].items() if t > 0}
+    flat = flatten(text)
+    # The vehicles without supply, by their key path segment (as messages name them).
+    unfed = {k[len(UNSUPPLIED) :]: t for k, t in flat.items() if k.startswith(UNSUPPLIED) and t > 0}
     message = ", ".join(f"{v} without supply for {t:g} s" for v, t in unfed.items())
     return {
         "status": "unfed" if unfed else "complete",
         "message": message,
         "summary_json": text,
-        "flat": flatten(summary),
+        "flat": flat,
         "tables": results,
         "run_time_s": run_time_s,
         "worker_pid": os.getpid(),

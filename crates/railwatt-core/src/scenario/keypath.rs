@@ -206,6 +206,90 @@ fn not_a(path: &str, done: &str, what: &str) -> Error {
     Error::invalid(Location::key(path), format!("`{path}`: `{done}` is not {what}"))
 }
 
+/// A scalar of a JSON document.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Scalar {
+    Null,
+    Bool(bool),
+    Int(i64),
+    UInt(u64),
+    Float(f64),
+    Text(String),
+}
+
+/// Every scalar of a JSON document of objects by its key path, in the document's order
+/// (`voltage.min_v`, `substations."PS.3".peak_current_a`): what a study's row holds of a
+/// run's summary. Arrays are left out, and so are the top-level keys in `skip`. The
+/// document is walked as it is read, never held as a tree (whose maps would be sorted).
+pub fn scalars(json: &str, skip: &[&str]) -> serde_json::Result<Vec<(String, Scalar)>> {
+    let mut out = Vec::new();
+    let walk = Walk { path: String::new(), out: &mut out, skip };
+    serde::de::DeserializeSeed::deserialize(walk, &mut serde_json::Deserializer::from_str(json))?;
+    Ok(out)
+}
+
+/// One value of the walk, at `path` (empty at the top, where `skip` applies).
+struct Walk<'a> {
+    path: String,
+    out: &'a mut Vec<(String, Scalar)>,
+    skip: &'a [&'a str],
+}
+
+impl<'de> serde::de::DeserializeSeed<'de> for Walk<'_> {
+    type Value = ();
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> std::result::Result<(), D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl Walk<'_> {
+    fn put<E>(self, value: Scalar) -> std::result::Result<(), E> {
+        self.out.push((self.path, value));
+        Ok(())
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for Walk<'_> {
+    type Value = ();
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+    fn visit_unit<E>(self) -> std::result::Result<(), E> {
+        self.put(Scalar::Null)
+    }
+    fn visit_bool<E>(self, v: bool) -> std::result::Result<(), E> {
+        self.put(Scalar::Bool(v))
+    }
+    fn visit_i64<E>(self, v: i64) -> std::result::Result<(), E> {
+        self.put(Scalar::Int(v))
+    }
+    fn visit_u64<E>(self, v: u64) -> std::result::Result<(), E> {
+        self.put(Scalar::UInt(v))
+    }
+    fn visit_f64<E>(self, v: f64) -> std::result::Result<(), E> {
+        self.put(Scalar::Float(v))
+    }
+    fn visit_str<E>(self, v: &str) -> std::result::Result<(), E> {
+        self.put(Scalar::Text(v.to_string()))
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<(), A::Error> {
+        while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {}
+        Ok(())
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> std::result::Result<(), A::Error> {
+        let top = self.path.is_empty();
+        while let Some(key) = map.next_key::<std::borrow::Cow<'de, str>>()? {
+            if top && self.skip.contains(&key.as_ref()) {
+                map.next_value::<serde::de::IgnoredAny>()?;
+                continue;
+            }
+            let path = if top { segment(&key) } else { format!("{}.{}", self.path, segment(&key)) };
+            map.next_value_seed(Walk { path, out: &mut *self.out, skip: self.skip })?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -269,5 +353,22 @@ mod tests {
         assert_eq!(segment("a\"b"), "\"a\\\"b\"");
         assert_eq!(entry("supply.substations", Some("PS.3"), 2), "supply.substations.\"PS.3\"");
         assert_eq!(entry("supply.links", None, 2), "supply.links[2]");
+    }
+
+    #[test]
+    fn a_documents_scalars_come_in_its_order_with_quoted_ids() {
+        let json = r#"{"status": "complete", "b": 1, "a": {"z": -2, "PS.3": {"peak_a": 1.5e3}}, "list": [1, {"x": 2}],
+                       "none": null, "ok": true, "id": "t\"1"}"#;
+        let got = scalars(json, &["status"]).unwrap();
+        let want = vec![
+            ("b".to_string(), Scalar::UInt(1)),
+            ("a.z".to_string(), Scalar::Int(-2)),
+            ("a.\"PS.3\".peak_a".to_string(), Scalar::Float(1500.0)),
+            ("none".to_string(), Scalar::Null),
+            ("ok".to_string(), Scalar::Bool(true)),
+            ("id".to_string(), Scalar::Text("t\"1".to_string())),
+        ];
+        assert_eq!(got, want);
+        assert!(scalars("{\"a\": ", &[]).is_err());
     }
 }
