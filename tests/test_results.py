@@ -545,3 +545,13 @@ def test_tables_do_not_follow_later_changes_of_the_callers_frames() -> None:
     assert res.vehicles["pantograph_voltage_v"].iloc[0] == u0
     np.testing.assert_array_equal(res.vehicles["s_m"], r.vehicles["s_m"])
     assert res.substations["current_a"].iloc[0] == r.substations["current_a"].iloc[0]
+
+
+def test_recorded_times_follow_the_tables_they_are_found_from() -> None:
+    res = make_results()
+    first = res.times_s
+    assert res.times_s is first  # kept while the tables are the same
+    assert np.array_equal(first, np.unique(np.r_[res.vehicles.time_s, res.substations.time_s]))
+    res.vehicles = res.vehicles[res.vehicles.time_s >= 100.0]
+    res.substations = res.substations[res.substations.time_s >= 100.0]
+    assert res.times_s.min() == 100.0 and len(res.times_s) == np.sum(first >= 100.0)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from functools import cached_property
 from pathlib import Path
@@ -183,6 +184,7 @@ class Results:
             raise InputError("summary and network must be dicts")
         self.summary = summary
         self.network = network
+        self._times_s: tuple[weakref.ref[pd.DataFrame], weakref.ref[pd.DataFrame], np.ndarray] | None = None
 
     def __repr__(self) -> str:
         n_v = self.vehicles["vehicle"].nunique()
@@ -192,9 +194,15 @@ class Results:
     @property
     def times_s(self) -> np.ndarray:
         """Every recorded time, sorted."""
-        t = np.concatenate([self.vehicles["time_s"].to_numpy(), self.substations["time_s"].to_numpy()])
-        # Hash the millions of rows down to the distinct times first, then sort those few.
-        return np.sort(pd.unique(t))
+        # Kept while the tables are the ones it was found from (the report asks several
+        # times); weak references, so that a replaced table is not kept alive for it.
+        kept = self._times_s
+        if kept is None or kept[0]() is not self.vehicles or kept[1]() is not self.substations:
+            t = np.concatenate([self.vehicles["time_s"].to_numpy(), self.substations["time_s"].to_numpy()])
+            # Hash the millions of rows down to the distinct times first, then sort those few.
+            kept = (weakref.ref(self.vehicles), weakref.ref(self.substations), np.sort(pd.unique(t)))
+            self._times_s = kept
+        return kept[2]
 
     @cached_property
     def plot(self) -> PlotAccessor:
