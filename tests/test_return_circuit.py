@@ -186,3 +186,15 @@ def test_the_map_colours_by_rail_potential(leaky, browser):  # noqa: F811
         assert p.errors == []
     finally:
         p.page.close()
+
+
+def test_the_return_circuits_tables_are_read_back_and_written_as_csv(leaky, tmp_path):
+    res, out = leaky
+    back = railwatt.Results.read(out)
+    assert set(back.tables()) == {"vehicles", "substations", "windows", "rail_potential", "stray_current"}
+    for name in ("rail_potential", "stray_current"):
+        pd.testing.assert_frame_equal(back.tables()[name], res.tables()[name], check_categorical=False)
+    csv_dir = res.write(tmp_path / "csv", csv=True)
+    stray = pd.read_csv(csv_dir / "stray_current.csv")
+    assert np.allclose(stray.stray_current_a, res.stray_current.stray_current_a, rtol=1e-15)
+    assert (csv_dir / "rail_potential.csv").is_file() and not (csv_dir / "windows.csv").exists()

@@ -36,24 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
+from railwatt import schema
+
 #: The files of a results folder; an existing folder is replaced only if it holds no others.
-RESULT_FILES = (
-    "vehicles.parquet",
-    "substations.parquet",
-    "summary.json",
-    "network.json",
-    "report.html",
-    "windows.parquet",
-    "vehicles.csv",
-    "substations.csv",
-    "storage.parquet",
-    "storage.csv",
-    "timetable.parquet",
-    "timetable.csv",
-    "rail_potential.parquet",
-    "rail_potential.csv",
-    "stray_current.parquet",
-    "stray_current.csv",
+RESULT_FILES = ("summary.json", "network.json", "report.html") + tuple(
+    f"{table}.{kind}" for table in schema.TABLES for kind in ("parquet", "csv")
 )
 
 #: A work folder of the naming without an owner counts as left by a dead run once nothing

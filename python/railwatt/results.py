@@ -45,19 +45,13 @@ if TYPE_CHECKING:
 
 VEHICLE_COLUMNS = schema.columns("vehicles")
 SUBSTATION_COLUMNS = schema.columns("substations")
-STORAGE_COLUMNS = schema.columns("storage")
-WINDOW_COLUMNS = schema.columns("windows")
 TIMETABLE_COLUMNS = schema.columns("timetable")
-RAIL_POTENTIAL_COLUMNS = schema.columns("rail_potential")
-STRAY_CURRENT_COLUMNS = schema.columns("stray_current")
-TEXT_COLUMNS = (
-    schema.id_columns("vehicles")
-    | schema.id_columns("substations")
-    | schema.id_columns("storage")
-    | schema.id_columns("windows")
-    | schema.id_columns("rail_potential")
-    | schema.id_columns("stray_current")
-)
+#: The tables a run has only where its scenario gives them (wayside stores, a supply, a
+#: timetable, a return connected to earth, a return that leaks), each in ``<table>.parquet``.
+OPTIONAL_TABLES = ("storage", "windows", "timetable", "rail_potential", "stray_current")
+#: The tables also written as CSV when asked.
+CSV_TABLES = ("vehicles", "substations", "storage", "timetable", "rail_potential", "stray_current")
+TEXT_COLUMNS = {c for table in schema.TABLES if table != "timetable" for c in schema.id_columns(table)}
 COUNT_COLUMNS = {c["name"] for table in schema.TABLES for c in schema.schema()[table] if c["kind"] == "count"}
 
 
@@ -95,6 +89,15 @@ def _as_ids(column: pd.Series) -> pd.Series:
     if isinstance(dtype, pd.CategoricalDtype) and pd.api.types.is_string_dtype(dtype.categories):
         return column
     return column.astype(str).astype("category")
+
+
+def _checked(table: str, df: pd.DataFrame | None) -> pd.DataFrame | None:
+    """An optional table checked against its columns (None stays None)."""
+    if df is None:
+        return None
+    if table == "timetable":
+        return _check_timetable(df)
+    return _check_table(df, schema.columns(table), f"{table.replace('_', ' ')} table")
 
 
 def _check_timetable(df: pd.DataFrame) -> pd.DataFrame:
@@ -169,17 +172,11 @@ class Results:
     ) -> None:
         self.vehicles = _check_table(vehicles, VEHICLE_COLUMNS, "vehicles table")
         self.substations = _check_table(substations, SUBSTATION_COLUMNS, "substations table")
-        self.storage = None if storage is None else _check_table(storage, STORAGE_COLUMNS, "storage table")
-        self.windows = None if windows is None else _check_table(windows, WINDOW_COLUMNS, "windows table")
-        self.timetable = None if timetable is None else _check_timetable(timetable)
-        self.rail_potential = (
-            None
-            if rail_potential is None
-            else _check_table(rail_potential, RAIL_POTENTIAL_COLUMNS, "rail potential table")
-        )
-        self.stray_current = (
-            None if stray_current is None else _check_table(stray_current, STRAY_CURRENT_COLUMNS, "stray current table")
-        )
+        self.storage = _checked("storage", storage)
+        self.windows = _checked("windows", windows)
+        self.timetable = _checked("timetable", timetable)
+        self.rail_potential = _checked("rail_potential", rail_potential)
+        self.stray_current = _checked("stray_current", stray_current)
         if not isinstance(summary, dict) or not isinstance(network, dict):
             raise InputError("summary and network must be dicts")
         self.summary = summary
@@ -250,30 +247,20 @@ class Results:
             work.put_in_place(check=lambda: _refuse_foreign(target))
         return target
 
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """Every table this run has, by its name (``vehicles``, ``substations``, then those
+        of :data:`OPTIONAL_TABLES` it has)."""
+        names = ("vehicles", "substations", *OPTIONAL_TABLES)
+        return {name: df for name in names if (df := getattr(self, name)) is not None}
+
     def _parquet_frames(self) -> dict[str, pd.DataFrame]:
         """Each table by the name of its Parquet file."""
-        frames = {
-            "vehicles.parquet": self.vehicles,
-            "substations.parquet": self.substations,
-            "storage.parquet": self.storage,
-            "windows.parquet": self.windows,
-            "timetable.parquet": self.timetable,
-            "rail_potential.parquet": self.rail_potential,
-            "stray_current.parquet": self.stray_current,
-        }
-        return {name: df for name, df in frames.items() if df is not None}
+        return {f"{name}.parquet": df for name, df in self.tables().items()}
 
     def _write_csv(self, folder: Path) -> None:
-        self.vehicles.to_csv(folder / "vehicles.csv", index=False)
-        self.substations.to_csv(folder / "substations.csv", index=False)
-        if self.storage is not None:
-            self.storage.to_csv(folder / "storage.csv", index=False)
-        if self.timetable is not None:
-            self.timetable.to_csv(folder / "timetable.csv", index=False)
-        if self.rail_potential is not None:
-            self.rail_potential.to_csv(folder / "rail_potential.csv", index=False)
-        if self.stray_current is not None:
-            self.stray_current.to_csv(folder / "stray_current.csv", index=False)
+        for name, df in self.tables().items():
+            if name in CSV_TABLES:
+                df.to_csv(folder / f"{name}.csv", index=False)
 
     @classmethod
     def read(cls, dir: str | os.PathLike[str]) -> Results:
@@ -287,17 +274,8 @@ class Results:
         summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
         network_file = d / "network.json"
         network = json.loads(network_file.read_text(encoding="utf-8")) if network_file.exists() else {}
-        storage_file = d / "storage.parquet"
-        storage = pd.read_parquet(storage_file) if storage_file.is_file() else None
-        windows_file = d / "windows.parquet"
-        windows = pd.read_parquet(windows_file) if windows_file.is_file() else None
-        timetable_file = d / "timetable.parquet"
-        timetable = pd.read_parquet(timetable_file) if timetable_file.is_file() else None
-        rail_file = d / "rail_potential.parquet"
-        rail_potential = pd.read_parquet(rail_file) if rail_file.is_file() else None
-        stray_file = d / "stray_current.parquet"
-        stray_current = pd.read_parquet(stray_file) if stray_file.is_file() else None
-        return cls(vehicles, substations, summary, network, storage, windows, timetable, rail_potential, stray_current)
+        optional = {t: pd.read_parquet(f) for t in OPTIONAL_TABLES if (f := d / f"{t}.parquet").is_file()}
+        return cls(vehicles, substations, summary, network, **optional)
 
 
 #: Rows per Parquet row group. The writer holds a row group's encoded columns until it is
