@@ -1,6 +1,7 @@
 """The light-rail service of scenario.toml on ballasted and on slab track, with floating and
 with earthed substations: four runs, the rail potential envelope along the climb (track
-t2) of each in one figure, and a table of the rail potential and stray current figures.
+t2) of each in one figure, their stray current over time in another, and a table of the
+rail potential and stray current figures.
 
     .venv/bin/python examples/stray-current/variants.py --out results/stray-current
 """
@@ -19,6 +20,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import railwatt  # noqa: E402
 
 HERE = Path(__file__).parent
+#: The stray current figure's moving mean (s): a tram's start lasts about this long.
+MEAN_S = 60
 #: (label, rails' conductance to earth (S/km), substations earthed through 0.5 ohm)
 VARIANTS = [
     ("ballast, floating", 0.5, False),
@@ -49,6 +52,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     base = (HERE / "scenario.toml").read_text(encoding="utf-8")
     fig, ax = plt.subplots(figsize=(8, 4))
+    fig_stray, ax_stray = plt.subplots(figsize=(8, 3.5))
     rows = []
     for label, g, earthed in VARIANTS:
         name = label.replace(", ", "-")
@@ -61,6 +65,10 @@ def main() -> None:
         t2 = rail[rail["track"] == "t2"].sort_values("s_m")
         line = ax.plot(t2["s_m"], t2["max_v"], label=label)[0]
         ax.plot(t2["s_m"], t2["min_v"], color=line.get_color())
+        stray = res.stray_current
+        assert stray is not None
+        total = stray.groupby("time_s")["stray_current_a"].sum()
+        ax_stray.plot(total.index, total.rolling(MEAN_S, min_periods=1).mean(), label=label)
         rp, sc = res.summary["rail_potential"], res.summary["stray_current"]
         rows.append(
             f"| {label} | {g} | {rp['min_v']:.1f} | {rp['max_v']:.1f} | {sc['mean_a']:.2f} | "
@@ -73,6 +81,12 @@ def main() -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "rail_potential_t2.png", dpi=100)
+    ax_stray.set_xlabel("time (s)")
+    ax_stray.set_ylabel("stray current (A)")
+    ax_stray.set_title(f"Stray current leaving the rails, all tracks ({MEAN_S} s moving mean)")
+    ax_stray.legend()
+    fig_stray.tight_layout()
+    fig_stray.savefig(out / "stray_current.png", dpi=100)
     print("| variant | S/km | lowest V | highest V | stray A (mean) | mA/m | A h/km/day | earth losses kWh |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     print("\n".join(rows))
