@@ -149,16 +149,23 @@ fn category(r: &mut Reader<'_>, el: Element<'_>) -> Option<Category> {
     Some(Category { id, code })
 }
 
-/// A base itinerary's points in `@sequenceNumber` order, each as a timetabled OCP.
-fn base_points(r: &mut Reader<'_>, el: Element<'_>, base: &str) -> Points {
-    let mut keyed: Vec<(f64, Element<'_>)> = children(Some(el), "baseItineraryPoint")
+/// The `name` children of `el` in `@sequenceNumber` order (in document order where it is
+/// missing: the n-th child counts as n; equal numbers keep document order).
+fn in_sequence<'a>(el: Element<'a>, name: &'static str) -> Vec<Element<'a>> {
+    let mut keyed: Vec<(f64, Element<'a>)> = children(Some(el), name)
         .into_iter()
         .enumerate()
         .map(|(i, e)| (e.attr("sequenceNumber").and_then(super::parse_number).unwrap_or(i as f64 + 1.0), e))
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out = Vec::with_capacity(keyed.len());
-    for (_, p) in keyed {
+    keyed.into_iter().map(|(_, e)| e).collect()
+}
+
+/// A base itinerary's points in `@sequenceNumber` order, each as a timetabled OCP.
+fn base_points(r: &mut Reader<'_>, el: Element<'_>, base: &str) -> Points {
+    let points = in_sequence(el, "baseItineraryPoint");
+    let mut out = Vec::with_capacity(points.len());
+    for p in points {
         let Some(ocp) = p.attr("locationRef").map(str::trim).filter(|s| !s.is_empty()) else {
             let msg = "<baseItineraryPoint> without a @locationRef: dropped".to_string();
             r.problem(p.line(), base, Severity::Error, msg);
@@ -202,14 +209,9 @@ fn point(r: &mut Reader<'_>, p: Element<'_>, base: &str, ocp: &str) -> OcpTT {
 
 /// An itinerary's ranges in `@sequenceNumber` order.
 fn ranges(r: &mut Reader<'_>, el: Element<'_>, itinerary: &str) -> Vec<Range> {
-    let mut keyed: Vec<(f64, Element<'_>)> = children(Some(el), "range")
-        .into_iter()
-        .enumerate()
-        .map(|(i, e)| (e.attr("sequenceNumber").and_then(super::parse_number).unwrap_or(i as f64 + 1.0), e))
-        .collect();
-    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out = Vec::with_capacity(keyed.len());
-    for (_, g) in keyed {
+    let ranges = in_sequence(el, "range");
+    let mut out = Vec::with_capacity(ranges.len());
+    for g in ranges {
         let Some(base) = g.attr("baseItineraryRef").map(|b| b.trim().to_string()) else {
             r.problem(g.line(), itinerary, Severity::Error, "<range> without a @baseItineraryRef: dropped".into());
             continue;
