@@ -15,7 +15,7 @@ use std::fmt::Write as _;
 
 #[path = "common/spice.rs"]
 mod spice;
-use spice::{ngspice_required, run_ngspice, solve_halving, Rng};
+use spice::{ngspice_required, random_conductors, run_ngspice, solve_halving, Rng};
 
 use railwatt_core::supply::{
     Conductor, Inverter, Link, Position, Solution, Substation, SubstationState, SupplyNetwork, TractionLimit,
@@ -49,13 +49,7 @@ struct Case {
 
 fn random_case(rng: &mut Rng) -> Case {
     let nc = rng.int(1, 4);
-    let conductors: Vec<Conductor> = (0..nc)
-        .map(|_| Conductor {
-            length_m: rng.range(500.0, 5000.0).round(),
-            contact_ohm_per_m: rng.range(0.05, 0.2) * 1e-3,
-            return_ohm_per_m: rng.range(0.01, 0.05) * 1e-3,
-        })
-        .collect();
+    let conductors = random_conductors(rng, nc, (500.0, 5000.0), (0.05, 0.2), (0.01, 0.05));
     let mut fixed: Vec<Position> = Vec::new();
     for (k, c) in conductors.iter().enumerate() {
         fixed.push(Position::new(k, 0.0));

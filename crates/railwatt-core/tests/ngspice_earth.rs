@@ -20,7 +20,7 @@ use railwatt_core::supply::{
 
 #[path = "common/spice.rs"]
 mod spice;
-use spice::{ngspice_required, run_ngspice, solve_halving, Rng};
+use spice::{ngspice_required, random_conductors, run_ngspice, solve_halving, Rng};
 
 /// Length of a ladder section (m).
 const SECTION_M: f64 = 1.0;
@@ -38,13 +38,7 @@ struct Case {
 
 fn random_case(rng: &mut Rng) -> Case {
     let nc = rng.int(1, 3);
-    let conductors: Vec<Conductor> = (0..nc)
-        .map(|_| Conductor {
-            length_m: rng.range(400.0, 2500.0).round(),
-            contact_ohm_per_m: rng.range(0.03, 0.12) * 1e-3,
-            return_ohm_per_m: rng.range(0.01, 0.05) * 1e-3,
-        })
-        .collect();
+    let conductors = random_conductors(rng, nc, (400.0, 2500.0), (0.03, 0.12), (0.01, 0.05));
     // From slab track to embedded street track (S/km), per conductor.
     let leak_s_per_m = (0..nc).map(|_| rng.range(0.02, 3.0) * 1e-3).collect();
     let pos = |rng: &mut Rng| {

@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::process::Command;
 
 use railwatt_core::error::ErrorKind;
-use railwatt_core::supply::{Solution, SupplyNetwork, TrainLoad};
+use railwatt_core::supply::{Conductor, Solution, SupplyNetwork, TrainLoad};
 
 /// The case's solution, its demands halved until the state is solvable (heavy random
 /// demands may exceed the line); any failure but "no solution" fails the test.
@@ -49,6 +49,24 @@ impl Rng {
     pub fn chance(&mut self, p: f64) -> bool {
         self.f() < p
     }
+}
+
+/// `n` conductors drawn at random: length (m, whole metres) and the contact and return
+/// resistances (Ω/km), each within its range, drawn in that order.
+pub fn random_conductors(
+    rng: &mut Rng,
+    n: usize,
+    length_m: (f64, f64),
+    contact_ohm_per_km: (f64, f64),
+    return_ohm_per_km: (f64, f64),
+) -> Vec<Conductor> {
+    (0..n)
+        .map(|_| Conductor {
+            length_m: rng.range(length_m.0, length_m.1).round(),
+            contact_ohm_per_m: rng.range(contact_ohm_per_km.0, contact_ohm_per_km.1) * 1e-3,
+            return_ohm_per_m: rng.range(return_ohm_per_km.0, return_ohm_per_km.1) * 1e-3,
+        })
+        .collect()
 }
 
 /// ngspice's printed values; `"stepped"` is 1 when its Newton iteration from the nodeset
