@@ -381,14 +381,14 @@ def rail_view(results: Results, track_ids: list[str]) -> dict[str, Any]:
     the run, with the long-term limit the summary judges against."""
     rail = results.rail_potential
     assert rail is not None
+    # One pass over the table (not a mask per track: a network may have thousands).
+    by_track = {str(k): g.sort_values("s_m", kind="stable") for k, g in rail.groupby("track", observed=True)}
     pieces: list[list[list[float]]] = []
     for tid in track_ids:
-        t = rail[rail["track"] == tid].sort_values("s_m", kind="stable")
-        pieces.append(
-            rail_pieces(
-                t["s_m"].to_numpy(float), t["min_v"].to_numpy(float), t["max_v"].to_numpy(float), MAX_RAIL_PIECES
-            )
-        )
+        t = by_track.get(tid)
+        columns = (t["s_m"], t["min_v"], t["max_v"]) if t is not None else ([], [], [])
+        s_m, min_v, max_v = (np.asarray(c, dtype=float) for c in columns)
+        pieces.append(rail_pieces(s_m, min_v, max_v, MAX_RAIL_PIECES))
     top = max(float(rail["max_v"].max()), -float(rail["min_v"].min()), 1.0)
     limits = (results.summary.get("rail_potential") or {}).get("limits") or []
     long_term_v = float(limits[-1]["limit_v"]) if limits else None
