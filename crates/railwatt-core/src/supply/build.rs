@@ -6,7 +6,8 @@
 //!    a vehicle, and the reference return of each fed part;
 //! 4. [`Unknowns`]: one unknown per node of a fed island that is not a reference;
 //! 5. [`Pattern`]: the sparsity of the condensed system (a clique per span, an edge per
-//!    resistive link), its minimum-degree ordering and its symbolic factorisation;
+//!    resistive link), its minimum-degree ordering (interleaved) and its symbolic
+//!    factorisation;
 //! 6. the fixed points, spans and branches in the final numbering, with their slots.
 //!
 //! A *raw* potential is one per fixed point and side before merging: `2·fp` for the
@@ -14,7 +15,7 @@
 
 use std::collections::BTreeMap;
 
-use super::ldl::{minimum_degree, LdlPattern, Slot};
+use super::ldl::{elimination_order, LdlPattern, Slot};
 use super::leaky;
 use super::network::{Branch, DeviceLaw, DeviceOwner, EarthDevice, Feed, FixedPoint, Ideal, Network, Span, NONE};
 use super::{
@@ -564,9 +565,9 @@ impl Pattern {
                 }
             }
         }
-        // Order (minimum degree), renumber, factor symbolically.
+        // Order (minimum degree, interleaved), renumber, factor symbolically.
         let n = unknowns.no_load_v.len();
-        let perm = minimum_degree(n, &edges);
+        let perm = elimination_order(n, &edges);
         let mut new_of = vec![0u32; n];
         for (new, &old) in perm.iter().enumerate() {
             new_of[old as usize] = new as u32;

@@ -70,9 +70,39 @@ pub(crate) struct LdlFactor {
     negative: u32,
 }
 
+/// The elimination order of a graph's unknowns, given by its edges: `perm` (new -> old).
+/// Minimum degree, interleaved where that fills the factor no more than plain minimum
+/// degree does (it never has on the networks measured; see `minimum_degree`).
+pub(crate) fn elimination_order(n: usize, edges: &[(u32, u32)]) -> Vec<u32> {
+    let plain = minimum_degree(n, edges, false);
+    let interleaved = minimum_degree(n, edges, true);
+    if factor_entries(n, edges, &interleaved) <= factor_entries(n, edges, &plain) {
+        interleaved
+    } else {
+        plain
+    }
+}
+
+/// Entries of the factor of a graph's matrix eliminated in the order `perm`.
+fn factor_entries(n: usize, edges: &[(u32, u32)], perm: &[u32]) -> usize {
+    let mut new_of = vec![0u32; n];
+    for (new, &old) in perm.iter().enumerate() {
+        new_of[old as usize] = new as u32;
+    }
+    let renumbered: Vec<(u32, u32)> = edges.iter().map(|&(a, b)| (new_of[a as usize], new_of[b as usize])).collect();
+    LdlPattern::new(n, &renumbered).nnz()
+}
+
 /// Minimum-degree ordering of a graph given by its edges; returns `perm` (new -> old).
 /// Ties go to the lowest index, so the result is deterministic.
-pub(crate) fn minimum_degree(n: usize, edges: &[(u32, u32)]) -> Vec<u32> {
+///
+/// With `interleave`, a node that was no neighbour of the last one eliminated is preferred,
+/// among those of at most one more than the least degree. Column j of the factor then
+/// rarely reads column j − 1, so that the processor overlaps consecutive columns of the
+/// factorisation and of the solve: on a line-shaped network plain minimum degree eliminates
+/// from one end, every column waiting on the one before; interleaved it eliminates from
+/// both ends at once, with half the critical path and, there, the same fill.
+pub(crate) fn minimum_degree(n: usize, edges: &[(u32, u32)], interleave: bool) -> Vec<u32> {
     let mut adj: Vec<BTreeSet<u32>> = vec![BTreeSet::new(); n];
     for &(a, b) in edges {
         if a != b {
@@ -82,14 +112,24 @@ pub(crate) fn minimum_degree(n: usize, edges: &[(u32, u32)]) -> Vec<u32> {
     }
     let mut done = vec![false; n];
     let mut perm = Vec::with_capacity(n);
+    let mut last_neighbours: Vec<u32> = Vec::new();
     for _ in 0..n {
-        let mut best = usize::MAX;
-        let mut best_deg = usize::MAX;
+        // The least degree, and the least among the last one's non-neighbours.
+        let (mut best, mut best_deg) = (usize::MAX, usize::MAX);
+        let (mut apart, mut apart_deg) = (usize::MAX, usize::MAX);
         for (v, set) in adj.iter().enumerate() {
-            if !done[v] && set.len() < best_deg {
-                best = v;
-                best_deg = set.len();
+            if done[v] {
+                continue;
             }
+            if set.len() < best_deg {
+                (best, best_deg) = (v, set.len());
+            }
+            if interleave && set.len() < apart_deg && !last_neighbours.contains(&(v as u32)) {
+                (apart, apart_deg) = (v, set.len());
+            }
+        }
+        if interleave && apart_deg <= best_deg + 1 {
+            best = apart;
         }
         done[best] = true;
         perm.push(best as u32);
@@ -103,6 +143,7 @@ pub(crate) fn minimum_degree(n: usize, edges: &[(u32, u32)]) -> Vec<u32> {
             }
         }
         adj[best].clear();
+        last_neighbours = nb;
     }
     perm
 }
@@ -332,12 +373,77 @@ impl LdlFactor {
 mod tests {
     use super::*;
 
+    /// The longest chain of columns each of which waits on the one before in the
+    /// elimination tree (a column's parent is its first row below the diagonal).
+    fn critical_path(p: &LdlPattern) -> usize {
+        let mut depth = vec![1usize; p.n];
+        for j in 0..p.n {
+            let (lo, hi) = (p.col_ptr[j] as usize, p.col_ptr[j + 1] as usize);
+            if lo < hi {
+                let parent = p.row_idx[lo] as usize;
+                depth[parent] = depth[parent].max(depth[j] + 1);
+            }
+        }
+        depth.into_iter().max().unwrap_or(0)
+    }
+
+    fn pattern_in_order(n: usize, edges: &[(u32, u32)], perm: &[u32]) -> LdlPattern {
+        let mut new_of = vec![0u32; n];
+        for (new, &old) in perm.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        let renumbered: Vec<(u32, u32)> =
+            edges.iter().map(|&(a, b)| (new_of[a as usize], new_of[b as usize])).collect();
+        LdlPattern::new(n, &renumbered)
+    }
+
+    #[test]
+    fn interleaved_minimum_degree_halves_a_ladders_critical_path_with_the_same_fill() {
+        // A double track: two rails of 40 nodes, a rung at every node (cross-bonds).
+        let rungs = 40u32;
+        let mut edges = Vec::new();
+        for i in 0..rungs {
+            edges.push((i, rungs + i));
+            if i + 1 < rungs {
+                edges.push((i, i + 1));
+                edges.push((rungs + i, rungs + i + 1));
+            }
+        }
+        let n = 2 * rungs as usize;
+        let plain = pattern_in_order(n, &edges, &minimum_degree(n, &edges, false));
+        let interleaved = pattern_in_order(n, &edges, &minimum_degree(n, &edges, true));
+        assert_eq!(interleaved.nnz(), plain.nnz());
+        let (cp_plain, cp_interleaved) = (critical_path(&plain), critical_path(&interleaved));
+        assert!(cp_plain >= n - 2, "plain minimum degree eliminates from one end: {cp_plain}");
+        // From both ends at once: about half (79 columns against 41 here).
+        assert!(2 * cp_interleaved <= cp_plain + 4, "{cp_interleaved} against {cp_plain}");
+    }
+
+    #[test]
+    fn the_elimination_order_is_a_permutation_filling_no_more_than_minimum_degree() {
+        let mut seed = 12345u64;
+        let mut next = |m: u64| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) % m
+        };
+        for _ in 0..50 {
+            let n = 5 + next(40) as usize;
+            let edges: Vec<(u32, u32)> = (0..2 * n).map(|_| (next(n as u64) as u32, next(n as u64) as u32)).collect();
+            let order = elimination_order(n, &edges);
+            let mut seen = order.clone();
+            seen.sort_unstable();
+            assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
+            let plain = minimum_degree(n, &edges, false);
+            assert!(factor_entries(n, &edges, &order) <= factor_entries(n, &edges, &plain));
+        }
+    }
+
     #[test]
     fn solves_a_small_spd_system_against_dense_elimination() {
         // Ring of 6 nodes plus a chord, grounded through the diagonal.
         let edges: Vec<(u32, u32)> = vec![(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0), (1, 4)];
         let n = 6;
-        let perm = minimum_degree(n, &edges);
+        let perm = elimination_order(n, &edges);
         let mut inv = vec![0u32; n];
         for (new, &old) in perm.iter().enumerate() {
             inv[old as usize] = new as u32;

@@ -34,7 +34,8 @@
 //! the spans between fixed points; each span's chain of vehicle nodes is eliminated with 2×2
 //! blocks (block-tridiagonal, O(vehicles)), leaving a condensed system on the fixed points
 //! whose sparsity never changes. That system is factored by a sparse LDLᵀ whose minimum-degree
-//! ordering and symbolic pattern are computed once in `new` (the Jacobian is symmetric:
+//! ordering (interleaved: consecutive columns rarely depend on each other, `ldl.rs`) and
+//! symbolic pattern are computed once in `new` (the Jacobian is symmetric:
 //! constant-power loads and diodes only add 2×2 symmetric stamps). A vehicle held at its
 //! maximum voltage is a constraint U = U_max: inside a span it is eliminated exactly (its two
 //! potentials collapse to one unknown with an offset); at a fixed point it is a bordered
