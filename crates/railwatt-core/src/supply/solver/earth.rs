@@ -37,82 +37,69 @@ impl SpanReturn {
     }
 }
 
-/// What a stretch's leakage integrals take from its length: for a span without vehicles
-/// made once per network, for a segment of a chain the placement's θ and π shunt.
-#[derive(Clone, Copy)]
-enum Leaky<'a> {
-    Span(&'a leaky::StretchLeak),
-    Segment { big_g: f64, theta: leaky::Theta, shunt_s: f64 },
-}
-
-impl Leaky<'_> {
-    /// Its π's shunt to earth at each end (S).
-    #[inline]
-    fn shunt_s(&self) -> f64 {
-        match *self {
-            Leaky::Span(l) => l.shunt_s(),
-            Leaky::Segment { shunt_s, .. } => shunt_s,
-        }
-    }
-
-    /// (its π shunt at each end (S), its stray current (A), its loss (W)) with its nodes at
-    /// `v0` and `v1` (V).
-    #[inline]
-    fn at(&self, v0: f64, v1: f64) -> (f64, f64, f64) {
-        match *self {
-            Leaky::Span(l) => l.at(v0, v1),
-            Leaky::Segment { big_g, theta, shunt_s } => {
-                let (stray, loss) = leaky::segment_leakage(big_g, theta, shunt_s, v0, v1);
-                (shunt_s, stray, loss)
-            }
-        }
-    }
-}
-
 impl Workspace {
-    /// Calls `each(conductor, v0, v1, leak)` for every stretch of return between two nodes
-    /// (a span without vehicles, or a segment of a chain), `leak` what its integrals take
-    /// from its length; an ideal return's span as one stretch of no resistance.
-    fn for_each_stretch(&self, net: &Network, mut each: impl FnMut(usize, f64, f64, Leaky)) {
+    /// Calls `each(v0, v1, shunt_s)` for every stretch of return between two nodes (a span
+    /// without vehicles, or a segment of a chain) with its π's shunt at each end; an ideal
+    /// return's span as one stretch.
+    fn for_each_shunt(&self, net: &Network, mut each: impl FnMut(f64, f64, f64)) {
         let (v, ch) = (&self.fixed.v, &self.chain);
         for (s, span) in net.spans.iter().enumerate() {
-            let k = span.conductor as usize;
-            let g = net.return_earth_s_per_m[k];
-            if g == 0.0 {
+            if net.return_earth_s_per_m[span.conductor as usize] == 0.0 {
                 continue;
             }
             let [_, ra, _, rb] = span.vars;
             let sp = self.spans[s];
             if sp.count == 0 || span.ideal.ret() {
-                each(k, pot(v, ra), pot(v, rb), Leaky::Span(&self.span_returns[s].leak));
+                each(pot(v, ra), pot(v, rb), self.span_returns[s].leak.shunt_s());
                 continue;
             }
-            let a = span.a as usize;
-            let (xa, xb) = (net.points[a].offset_m, net.points[a + 1].offset_m);
-            let (mut x0, mut r0) = (xa, pot(v, ra));
+            let mut r0 = pot(v, ra);
             for n in sp.first as usize..(sp.first + sp.count) as usize {
-                let big_g = g * (ch.x_m[n] - x0);
-                each(k, r0, ch.zr[n], Leaky::Segment { big_g, theta: ch.theta[n], shunt_s: ch.hr[n] });
-                (x0, r0) = (ch.x_m[n], ch.zr[n]);
+                each(r0, ch.zr[n], ch.hr[n]);
+                r0 = ch.zr[n];
             }
-            let (big_g, theta, shunt_s) = (g * (xb - x0), sp.last_theta, sp.last_return_shunt_s);
-            each(k, r0, pot(v, rb), Leaky::Segment { big_g, theta, shunt_s });
+            each(r0, pot(v, rb), sp.last_return_shunt_s);
         }
     }
 
     /// The returns' leakage at the present potentials; per conductor, its stray current
-    /// into `per_conductor` when given.
-    pub(super) fn leakage(&self, net: &Network, mut per_conductor: Option<&mut [f64]>) -> Leakage {
+    /// added into `per_conductor`. Stretch by stretch in the order of
+    /// [`for_each_shunt`](Self::for_each_shunt), a span's chain read as slices.
+    pub(super) fn leakage(&self, net: &Network, per_conductor: &mut [f64]) -> Leakage {
+        let (v, ch) = (&self.fixed.v, &self.chain);
         let mut sum = Leakage::default();
-        self.for_each_stretch(net, |k, v0, v1, leak| {
-            let (shunt, stray, loss) = leak.at(v0, v1);
+        let mut add = |out: &mut f64, (shunt, stray, loss): (f64, f64, f64), v0: f64, v1: f64| {
             sum.shunt_w += shunt * (v0 * v0 + v1 * v1);
             sum.loss_w += loss;
             sum.stray_a += stray;
-            if let Some(out) = per_conductor.as_deref_mut() {
-                out[k] += stray;
+            *out += stray;
+        };
+        for ((span, sp), ret) in net.spans.iter().zip(&self.spans).zip(&self.span_returns) {
+            let k = span.conductor as usize;
+            let g = net.return_earth_s_per_m[k];
+            if g == 0.0 {
+                continue;
             }
-        });
+            let out = &mut per_conductor[k];
+            let [_, ra, _, rb] = span.vars;
+            let (va, vb) = (pot(v, ra), pot(v, rb));
+            if sp.count == 0 || span.ideal.ret() {
+                add(out, ret.leak.at(va, vb), va, vb);
+                continue;
+            }
+            let (first, end) = (sp.first as usize, (sp.first + sp.count) as usize);
+            let (mut x0, mut r0) = (net.points[span.a as usize].offset_m, va);
+            let chain =
+                ch.x_m[first..end].iter().zip(&ch.zr[first..end]).zip(&ch.theta[first..end]).zip(&ch.hr[first..end]);
+            for (((&x, &z), &theta), &shunt_s) in chain {
+                let (stray, loss) = leaky::segment_leakage(g * (x - x0), theta, shunt_s, r0, z);
+                add(out, (shunt_s, stray, loss), r0, z);
+                (x0, r0) = (x, z);
+            }
+            let big_g = g * (net.points[span.a as usize + 1].offset_m - x0);
+            let (stray, loss) = leaky::segment_leakage(big_g, sp.last_theta, sp.last_return_shunt_s, r0, vb);
+            add(out, (sp.last_return_shunt_s, stray, loss), r0, vb);
+        }
         sum
     }
 
@@ -123,7 +110,7 @@ impl Workspace {
         }
         // Only the shunts' power: not the leakage's integrals (stray current, loss).
         let mut shunt_w = 0.0;
-        self.for_each_stretch(net, |_, v0, v1, leak| shunt_w += leak.shunt_s() * (v0 * v0 + v1 * v1));
+        self.for_each_shunt(net, |v0, v1, shunt| shunt_w += shunt * (v0 * v0 + v1 * v1));
         let mut e = 0.5 * shunt_w;
         for dev in net.devices.iter().filter(|d| d.active) {
             e += device_energy(dev.law, pot(&self.fixed.v, net.points[dev.point as usize].ret));
@@ -149,7 +136,7 @@ impl Workspace {
         if !net.earthed {
             return;
         }
-        let leak = self.leakage(net, Some(&mut sol.conductor_stray_a));
+        let leak = self.leakage(net, &mut sol.conductor_stray_a);
         sol.conductor_loss_w += leak.shunt_w - leak.loss_w;
         sol.earth_loss_w = leak.loss_w;
         sol.stray_current_a = leak.stray_a;
