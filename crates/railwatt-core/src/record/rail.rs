@@ -129,8 +129,9 @@ struct Positions {
     /// 0, so that a span whose nodes lie within it is not read block by block.
     span_quiet_v: Vec<(f64, f64)>,
     /// This step's evaluated blocks (their potentials are in `now_v`), ascending, each with
-    /// whether its range passed below and above its quiet range; and the spans they lie in.
-    evaluated: Vec<(u32, [bool; 2])>,
+    /// whether its range passed below and above its quiet range and beyond the long-term
+    /// limit; and the spans they lie in.
+    evaluated: Vec<(u32, [bool; 3])>,
     evaluated_spans: Vec<u32>,
     /// Per position, e^{±γ·(its distance from its block's start)}, γ its span's
     /// ([`SupplyNetwork::span_rail_gamma_per_m`]): a stretch's exponentials there, by
@@ -152,13 +153,13 @@ struct Positions {
 
 impl Positions {
     /// Block `b` of span `s` is evaluated this step, its range `lo..hi` (V) not within its
-    /// quiet range: its positions.
-    fn mark_evaluated(&mut self, s: usize, b: usize, (lo, hi): (f64, f64)) -> std::ops::Range<usize> {
+    /// quiet range: its positions. Whether it passed the long-term limit `lt` is kept too.
+    fn mark_evaluated(&mut self, s: usize, b: usize, (lo, hi): (f64, f64), lt: f64) -> std::ops::Range<usize> {
         if self.evaluated_spans.last() != Some(&(s as u32)) {
             self.evaluated_spans.push(s as u32);
         }
         let quiet = self.blocks[b].quiet_v;
-        self.evaluated.push((b as u32, [lo < quiet.0, hi > quiet.1]));
+        self.evaluated.push((b as u32, [lo < quiet.0, hi > quiet.1, lo < -lt || hi > lt]));
         self.first[b]..self.first[b + 1]
     }
 
@@ -168,10 +169,13 @@ impl Positions {
         loud.clear();
         let (mut b, end) = (self.span_blocks[s], self.span_blocks[s + 1]);
         for (c, &(x1, _)) in chords.iter().zip(&nodes[1..]) {
-            // The blocks that meet this stretch, from the first not yet done.
+            let whole = c.whole_v();
+            // The blocks that meet this stretch, from the first not yet done; by the chords
+            // only where the stretch's whole range is not within the block's quiet range.
             while b < end {
                 let blk = &self.blocks[b];
-                if !within(c.bounds_v(blk.from_m, blk.to_m), blk.quiet_v) && loud.last() != Some(&(b as u32)) {
+                let quiet = within(whole, blk.quiet_v) || within(c.bounds_v(blk.from_m, blk.to_m), blk.quiet_v);
+                if !quiet && loud.last() != Some(&(b as u32)) {
                     loud.push(b as u32);
                 }
                 if blk.to_m > x1 {
@@ -202,6 +206,8 @@ struct Block {
     /// The largest of its positions' lowest potentials and the least of their highest (V),
     /// as they were when it was last evaluated.
     extremes_v: (f64, f64),
+    /// An episode above the long-term limit is open at one of its positions.
+    open: bool,
 }
 
 /// What the recorder keeps of the return circuit.
@@ -284,6 +290,7 @@ impl RailRecorder {
                     shrink: (-gamma * (b1 - b0)).exp(),
                     quiet_v: EMPTY,
                     extremes_v: EMPTY,
+                    open: false,
                 });
                 pos.first.push(pos.offset_m.len());
             }
@@ -364,7 +371,7 @@ impl RailRecorder {
     /// Blocks `run` of span `s` from its stretches: each one's range, and where it is not
     /// quiet its positions.
     fn read_blocks(&mut self, s: usize, run: std::ops::Range<usize>) {
-        let (p, st, block_exp) = (&mut self.pos, &self.stretches, &mut self.block_exp);
+        let (lt, p, st, block_exp) = (self.long_term_v, &mut self.pos, &self.stretches, &mut self.block_exp);
         let (mut b, end) = (run.start, run.end);
         // The first stretch that meets the block and, when the previous block lay on it,
         // its e^{γ(x − x0)}, inverse and potential at the block's start.
@@ -387,7 +394,7 @@ impl RailRecorder {
                     let (lo, hi) = t.range_between((e0, v0), (e1, v1));
                     if lo < blk.quiet_v.0 || hi > blk.quiet_v.1 {
                         let (a, c) = t.coefficients(e0, e0_inv);
-                        let r = p.mark_evaluated(s, b, (lo, hi));
+                        let r = p.mark_evaluated(s, b, (lo, hi), lt);
                         for ((v, up), down) in p.now_v[r.clone()].iter_mut().zip(&p.up[r.clone()]).zip(&p.down[r]) {
                             *v = a * up + c * down;
                         }
@@ -401,7 +408,7 @@ impl RailRecorder {
             let ((lo, hi), next) = block_parts(st, j, blk.from_m, blk.to_m, blk.grow, block_exp);
             (j, carried) = next;
             if lo < blk.quiet_v.0 || hi > blk.quiet_v.1 {
-                let r = p.mark_evaluated(s, b, (lo, hi));
+                let r = p.mark_evaluated(s, b, (lo, hi), lt);
                 let exps = (&p.up[r.clone()], &p.down[r.clone()]);
                 evaluate_block(&mut p.now_v[r.clone()], &p.offset_m[r], exps, &st[first..], block_exp)
             }
@@ -439,23 +446,24 @@ impl RailRecorder {
     /// Block `b`'s potentials of the step from `start_s` to `time_s` into its positions'
     /// extremes and episodes, and its quiet range from them. Only the `sides` (below, above)
     /// where its range left its quiet range can move an extreme.
-    fn fold_block(&mut self, b: usize, sides: [bool; 2], time_s: f64, start_s: f64) {
+    fn fold_block(&mut self, b: usize, [below, above, beyond]: [bool; 3], time_s: f64, start_s: f64) {
         let (lt, p) = (self.long_term_v, &mut self.pos);
         let r = p.first[b]..p.first[b + 1];
-        let (now, since) = (&p.now_v[r.clone()], &p.since_s[r.clone()]);
+        let now = &p.now_v[r.clone()];
         let lows = (&mut p.min_v[r.clone()], &mut p.min_t[r.clone()]);
         let highs = (&mut p.max_v[r.clone()], &mut p.max_t[r.clone()]);
         let (mut ceiling, mut floor) = p.blocks[b].extremes_v;
-        if sides[0] {
+        if below {
             ceiling = fold_side(now, lows, time_s, |v, m| v < m, (f64::NEG_INFINITY, |a, m| if m > a { m } else { a }));
         }
-        if sides[1] {
+        if above {
             floor = fold_side(now, highs, time_s, |v, m| v > m, (f64::INFINITY, |a, m| if m < a { m } else { a }));
         }
-        let episodes = now.iter().zip(since).any(|(v, s)| v.abs() > lt || !s.is_nan());
+        // An episode opens only where the range passed the long-term limit.
+        let episodes = p.blocks[b].open || (beyond && now.iter().any(|v| v.abs() > lt));
         let open = episodes && self.fold_episodes(r, start_s) > 0;
         let blk = &mut self.pos.blocks[b];
-        blk.extremes_v = (ceiling, floor);
+        (blk.extremes_v, blk.open) = ((ceiling, floor), open);
         blk.quiet_v = if open { EMPTY } else { (ceiling.max(-lt), floor.min(lt)) };
     }
 
@@ -758,11 +766,12 @@ mod tests {
         let p = &mut r.pos;
         (p.first, p.span_blocks) = (vec![0, 1], vec![0, 1]);
         let quiet_v = (f64::INFINITY, f64::NEG_INFINITY);
-        p.blocks = vec![Block { from_m: 0.0, to_m: 0.0, grow: 1.0, shrink: 1.0, quiet_v, extremes_v: quiet_v }];
+        p.blocks =
+            vec![Block { from_m: 0.0, to_m: 0.0, grow: 1.0, shrink: 1.0, quiet_v, extremes_v: quiet_v, open: false }];
         (p.offset_m, p.track, p.s_m, p.now_v) = (vec![0.0], vec![0], vec![0.0], vec![0.0]);
         (p.min_v, p.max_v, p.min_t, p.max_t) = (vec![f64::INFINITY], vec![f64::NEG_INFINITY], vec![0.0], vec![0.0]);
         (p.since_s, p.peak_v) = (vec![f64::NAN], vec![0.0]);
-        p.evaluated = vec![(0, [true, true])];
+        p.evaluated = vec![(0, [true, true, true])];
         p.span_quiet_v = vec![quiet_v];
         r
     }

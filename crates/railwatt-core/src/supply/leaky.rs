@@ -279,6 +279,9 @@ pub struct Chords {
     down: (f64, f64),
     /// Twice a stretch's own margin: 1e-11 of its nodes' |potential|.
     margin: f64,
+    /// Bounds over the whole stretch (V): its nodes and 0, widened by the margin (where
+    /// positive the profile is convex, where negative concave).
+    whole: (f64, f64),
 }
 
 impl Chords {
@@ -287,13 +290,22 @@ impl Chords {
         let len = x1_m - x0_m;
         let (up0, up1) = (if v0 > 0.0 { v0 } else { 0.0 }, if v1 > 0.0 { v1 } else { 0.0 });
         let (down0, down1) = (v0 - up0, v1 - up1);
+        let margin = 2e-11 * if v0.abs() > v1.abs() { v0.abs() } else { v1.abs() };
         Chords {
             x0_m,
             inv_m: if len > 0.0 { 1.0 / len } else { 0.0 },
             up: (up0, up1 - up0),
             down: (down0, down1 - down0),
-            margin: 2e-11 * if v0.abs() > v1.abs() { v0.abs() } else { v1.abs() },
+            margin,
+            whole: (if down0 < down1 { down0 } else { down1 } - margin, if up0 > up1 { up0 } else { up1 } + margin),
         }
+    }
+
+    /// Bounds (V) of the profile over the whole stretch: wider than
+    /// [`bounds_v`](Self::bounds_v)'s anywhere, and cheaper.
+    #[inline]
+    pub fn whole_v(&self) -> (f64, f64) {
+        self.whole
     }
 
     /// Bounds (V) of the profile over `xa_m..xb_m` (clamped to the stretch), widened by more
