@@ -382,8 +382,15 @@ impl StretchLeak {
         if !self.leaks {
             return (self.shunt, 0.0, 0.0);
         }
-        let stray = self.big_g * positive_mean(v0, v1, self.t, self.mean_factor, self.hyper);
-        (self.shunt, stray, loss_w(self.big_g, self.loss, v0, v1))
+        // Nodes of one sign without the crossing's call: positive_mean's first two cases.
+        let mean = if v0 >= 0.0 && v1 >= 0.0 {
+            (v0 + v1) * self.mean_factor
+        } else if v0 <= 0.0 && v1 <= 0.0 {
+            0.0
+        } else {
+            positive_mean(v0, v1, self.t, self.mean_factor, self.hyper)
+        };
+        (self.shunt, self.big_g * mean, loss_w(self.big_g, self.loss, v0, v1))
     }
 }
 

@@ -252,8 +252,9 @@ impl Workspace {
         let (v, ch) = (&self.fixed.v, &self.chain);
         let [_, ra, _, rb] = span.vars;
         out.push((xa, pot(v, ra)));
-        for n in sp.first as usize..(sp.first + sp.count) as usize {
-            out.push((ch.x_m[n], ch.zr[n]));
+        if sp.count > 0 {
+            let chain = sp.first as usize..(sp.first + sp.count) as usize;
+            out.extend(ch.x_m[chain.clone()].iter().copied().zip(ch.zr[chain].iter().copied()));
         }
         out.push((xb, pot(v, rb)));
     }
