@@ -68,7 +68,17 @@ impl Theta {
             // No leakage: θ = 0 without its square root.
             return Theta::default();
         }
-        let t = theta(r_per_m, g_per_m, len_m);
+        Theta::of_gamma(gamma(r_per_m, g_per_m), len_m)
+    }
+
+    /// The same from the return's γ = √(r g) (`gamma_per_m`, as [`gamma`]: the same θ to
+    /// the bit), without its square root per stretch.
+    #[inline]
+    pub(crate) fn of_gamma(gamma_per_m: f64, len_m: f64) -> Theta {
+        if gamma_per_m == 0.0 {
+            return Theta::default();
+        }
+        let t = gamma_per_m * len_m;
         Theta { t, em: if t > 0.0 && t < 20.0 { t.exp_m1() } else { 0.0 } }
     }
 

@@ -194,25 +194,26 @@ impl Workspace {
         }
         self.chain_shunt_s.clear();
         self.chain_shunt_s.resize(self.n_chain, 0.0);
-        let (sums, ch) = (&mut self.earth_shunt_s, &self.chain);
+        let (sums, ch, chain_sums) = (&mut self.earth_shunt_s, &self.chain, &mut self.chain_shunt_s);
         sums.fill(0.0);
-        for (s, span) in net.spans.iter().enumerate() {
-            let [ea, eb] = self.span_earth_ends[s];
+        for ((span, sp), &[ea, eb]) in net.spans.iter().zip(&self.spans).zip(&self.span_earth_ends) {
             if ea == NONE && eb == NONE {
                 continue;
             }
-            let sp = self.spans[s];
             if sp.count == 0 || span.ideal.ret() {
                 add_at(sums, ea, span.return_shunt_s);
                 add_at(sums, eb, span.return_shunt_s);
                 continue;
             }
-            let (first, end) = (sp.first as usize, (sp.first + sp.count) as usize);
-            add_at(sums, ea, ch.hr[first]);
-            for n in first..end {
-                let next = if n + 1 < end { ch.hr[n + 1] } else { sp.last_return_shunt_s };
-                self.chain_shunt_s[n] = ch.hr[n] + next;
+            let chain = sp.first as usize..(sp.first + sp.count) as usize;
+            let (hr, out) = (&ch.hr[chain.clone()], &mut chain_sums[chain]);
+            add_at(sums, ea, hr[0]);
+            // A chain node's two segments: its own and the next one (the last's, to end B).
+            for (o, w) in out.iter_mut().zip(hr.windows(2)) {
+                *o = w[0] + w[1];
             }
+            let last = hr.len() - 1;
+            out[last] = hr[last] + sp.last_return_shunt_s;
             add_at(sums, eb, sp.last_return_shunt_s);
         }
     }

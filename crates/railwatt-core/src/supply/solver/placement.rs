@@ -143,8 +143,10 @@ impl Workspace {
             // The return's segments as π's of a leaky line (1/(r·dx) and no shunt without
             // leakage); an ideal return's leakage is its span's, at its one unknown.
             let leak = if ir { 0.0 } else { net.return_earth_s_per_m[span.conductor as usize] };
+            // γ once per span, not a square root per segment.
+            let gamma = if leak == 0.0 { 0.0 } else { leaky::gamma(rr, leak) };
             let pi = |dx: f64| {
-                let theta = leaky::Theta::of(rr, leak, dx);
+                let theta = leaky::Theta::of_gamma(gamma, dx);
                 let (series, shunt) = leaky::pi_s(rr, leak, dx, theta);
                 (if ir { 0.0 } else { series }, shunt, theta)
             };
