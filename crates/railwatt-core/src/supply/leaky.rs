@@ -124,8 +124,8 @@ pub(crate) fn potential(v0: f64, v1: f64, r_per_m: f64, g_per_m: f64, len_m: f64
     v0 * sinh_ratio((1.0 - f) * t, t) + v1 * sinh_ratio(f * t, t)
 }
 
-/// Below this θ a profile's zero crossing is placed by square roots (`positive_mean`): the
-/// terms of sinh(θ − φ/2) = sinh θ cosh(φ/2) − cosh θ sinh(φ/2) cancel by at most e^θ.
+/// Below this θ the positive part of a profile crossing zero is integrated by one square
+/// root (`positive_mean`): its rounding is that of tanh φ times at most cosh²θ (2.4 at 1).
 const ALGEBRAIC_THETA: f64 = 1.0;
 
 /// Below this θ (and from 20 on) a stretch's profile is taken point by point
@@ -500,28 +500,28 @@ fn positive_mean(v0: f64, v1: f64, t: f64, mean_factor: f64, hyper: Option<Hyper
         };
         // tanh φ, 0 < φ <= θ.
         let x = v0 * ratio;
-        // ∫₀^{x₀} v dx · γ sinh θ = v₀ (cosh θ − cosh(θ − φ)) + v₁ (cosh φ − 1), written
-        // without the cancellation of the differences of cosines: 2 sinh(φ/2) (v₀ r₀ + v₁ r₁)
-        // with r₀ = sinh(θ − φ/2) / sinh θ and r₁ = sinh(φ/2) / sinh θ.
-        let (s, r0, r1) = match hyper {
-            Some(h) if t < ALGEBRAIC_THETA => {
-                // cosh φ, then cosh(φ/2) and sinh(φ/2), from tanh φ.
-                let c = 1.0 / ((1.0 - x) * (1.0 + x)).sqrt();
-                let ch = (0.5 * (1.0 + c)).sqrt();
-                let s = 0.5 * x * c / ch;
-                (s, ch - h.cosh / h.sinh * s, s / h.sinh)
+        match hyper {
+            Some(_) if t < ALGEBRAIC_THETA => {
+                // From 0 to its zero the profile is v₀ sinh(φ − γx) / sinh φ (v₀ at 0, 0 at
+                // φ): its integral is v₀ tanh(φ/2) / γ, tanh(φ/2) = x / (1 + √(1 − x²)). One
+                // square root; its error from x's rounding grows as 1/cosh²φ falls, so not
+                // for larger θ.
+                v0 * (x / (1.0 + ((1.0 - x) * (1.0 + x)).sqrt())) / t
             }
             _ => {
+                // ∫₀^{x₀} v dx · γ sinh θ = v₀ (cosh θ − cosh(θ − φ)) + v₁ (cosh φ − 1), written
+                // without the cancellation of the differences of cosines: 2 sinh(φ/2) (v₀ r₀ +
+                // v₁ r₁) with r₀ = sinh(θ − φ/2) / sinh θ and r₁ = sinh(φ/2) / sinh θ; it does
+                // not move with φ's rounding (the profile is 0 there).
                 let phi = x.atanh();
                 let s = (0.5 * phi).sinh();
                 let (r0, r1) = match hyper {
                     Some(h) => ((t - 0.5 * phi).sinh() / h.sinh, s / h.sinh),
                     None => (sinh_ratio(t - 0.5 * phi, t), sinh_ratio(0.5 * phi, t)),
                 };
-                (s, r0, r1)
+                2.0 * s * (v0 * r0 + v1 * r1) / t
             }
-        };
-        2.0 * s * (v0 * r0 + v1 * r1) / t
+        }
     };
     if v0 > 0.0 {
         part0
