@@ -221,23 +221,27 @@ impl Workspace {
     /// The spans with a node of their return (an end or a vehicle) outside `within[s]` (V),
     /// ascending, into `out` (cleared first); every node is at 0 V before any solve.
     pub(super) fn spans_outside(&self, net: &Network, within: &[(f64, f64)], out: &mut Vec<u32>) {
+        // Every span written, the next one over it unless it is outside, and every node
+        // compared: no branch on the outcomes, which are hard to predict (more instructions,
+        // less time).
         out.clear();
+        out.resize(net.spans.len(), 0);
+        let mut listed = 0;
         let (v, zr) = (&self.fixed.v, &self.chain.zr);
-        for (s, (span, sp)) in net.spans.iter().zip(&self.spans).enumerate() {
-            let (lo, hi) = within[s];
+        for (s, ((span, sp), &(lo, hi))) in net.spans.iter().zip(&self.spans).zip(within).enumerate() {
             // NaN counts as outside.
-            let outside = |x: f64| !(x >= lo && x <= hi);
+            let inside = |x: f64| (x >= lo) & (x <= hi);
             let [_, ra, _, rb] = span.vars;
-            let away = if !self.warm {
-                outside(0.0)
+            let quiet = if !self.warm {
+                inside(0.0)
             } else {
-                let chain = sp.first as usize..(sp.first + sp.count) as usize;
-                outside(pot(v, ra)) || outside(pot(v, rb)) || (sp.count > 0 && zr[chain].iter().any(|&z| outside(z)))
+                let chain = if sp.count > 0 { &zr[sp.first as usize..(sp.first + sp.count) as usize] } else { &[] };
+                chain.iter().fold(inside(pot(v, ra)) & inside(pot(v, rb)), |q, &z| q & inside(z))
             };
-            if away {
-                out.push(s as u32);
-            }
+            out[listed] = s as u32;
+            listed += usize::from(!quiet);
         }
+        out.truncate(listed);
     }
 
     /// Span `s`'s return nodes in order (its ends and the vehicles on it) as (m from the
