@@ -68,7 +68,17 @@ impl Theta {
             // No leakage: θ = 0 without its square root.
             return Theta::default();
         }
-        let t = theta(r_per_m, g_per_m, len_m);
+        Theta::of_gamma(gamma(r_per_m, g_per_m), len_m)
+    }
+
+    /// The same from the return's γ = √(r g) (`gamma_per_m`, as [`gamma`]: the same θ to
+    /// the bit), without its square root per stretch.
+    #[inline]
+    pub(crate) fn of_gamma(gamma_per_m: f64, len_m: f64) -> Theta {
+        if gamma_per_m == 0.0 {
+            return Theta::default();
+        }
+        let t = gamma_per_m * len_m;
         Theta { t, em: if t > 0.0 && t < 20.0 { t.exp_m1() } else { 0.0 } }
     }
 
@@ -114,8 +124,8 @@ pub(crate) fn potential(v0: f64, v1: f64, r_per_m: f64, g_per_m: f64, len_m: f64
     v0 * sinh_ratio((1.0 - f) * t, t) + v1 * sinh_ratio(f * t, t)
 }
 
-/// Below this θ a profile's zero crossing is placed by square roots (`positive_mean`): the
-/// terms of sinh(θ − φ/2) = sinh θ cosh(φ/2) − cosh θ sinh(φ/2) cancel by at most e^θ.
+/// Below this θ the positive part of a profile crossing zero is integrated by one square
+/// root (`positive_mean`): its rounding is that of tanh φ times at most cosh²θ (2.4 at 1).
 const ALGEBRAIC_THETA: f64 = 1.0;
 
 /// Below this θ (and from 20 on) a stretch's profile is taken point by point
@@ -279,6 +289,9 @@ pub struct Chords {
     down: (f64, f64),
     /// Twice a stretch's own margin: 1e-11 of its nodes' |potential|.
     margin: f64,
+    /// Bounds over the whole stretch (V): its nodes and 0, widened by the margin (where
+    /// positive the profile is convex, where negative concave).
+    whole: (f64, f64),
 }
 
 impl Chords {
@@ -287,13 +300,22 @@ impl Chords {
         let len = x1_m - x0_m;
         let (up0, up1) = (if v0 > 0.0 { v0 } else { 0.0 }, if v1 > 0.0 { v1 } else { 0.0 });
         let (down0, down1) = (v0 - up0, v1 - up1);
+        let margin = 2e-11 * if v0.abs() > v1.abs() { v0.abs() } else { v1.abs() };
         Chords {
             x0_m,
             inv_m: if len > 0.0 { 1.0 / len } else { 0.0 },
             up: (up0, up1 - up0),
             down: (down0, down1 - down0),
-            margin: 2e-11 * if v0.abs() > v1.abs() { v0.abs() } else { v1.abs() },
+            margin,
+            whole: (if down0 < down1 { down0 } else { down1 } - margin, if up0 > up1 { up0 } else { up1 } + margin),
         }
+    }
+
+    /// Bounds (V) of the profile over the whole stretch: wider than
+    /// [`bounds_v`](Self::bounds_v)'s anywhere, and cheaper.
+    #[inline]
+    pub fn whole_v(&self) -> (f64, f64) {
+        self.whole
     }
 
     /// Bounds (V) of the profile over `xa_m..xb_m` (clamped to the stretch), widened by more
@@ -370,8 +392,15 @@ impl StretchLeak {
         if !self.leaks {
             return (self.shunt, 0.0, 0.0);
         }
-        let stray = self.big_g * positive_mean(v0, v1, self.t, self.mean_factor, self.hyper);
-        (self.shunt, stray, loss_w(self.big_g, self.loss, v0, v1))
+        // Nodes of one sign without the crossing's call: positive_mean's first two cases.
+        let mean = if v0 >= 0.0 && v1 >= 0.0 {
+            (v0 + v1) * self.mean_factor
+        } else if v0 <= 0.0 && v1 <= 0.0 {
+            0.0
+        } else {
+            positive_mean(v0, v1, self.t, self.mean_factor, self.hyper)
+        };
+        (self.shunt, self.big_g * mean, loss_w(self.big_g, self.loss, v0, v1))
     }
 }
 
@@ -471,28 +500,28 @@ fn positive_mean(v0: f64, v1: f64, t: f64, mean_factor: f64, hyper: Option<Hyper
         };
         // tanh φ, 0 < φ <= θ.
         let x = v0 * ratio;
-        // ∫₀^{x₀} v dx · γ sinh θ = v₀ (cosh θ − cosh(θ − φ)) + v₁ (cosh φ − 1), written
-        // without the cancellation of the differences of cosines: 2 sinh(φ/2) (v₀ r₀ + v₁ r₁)
-        // with r₀ = sinh(θ − φ/2) / sinh θ and r₁ = sinh(φ/2) / sinh θ.
-        let (s, r0, r1) = match hyper {
-            Some(h) if t < ALGEBRAIC_THETA => {
-                // cosh φ, then cosh(φ/2) and sinh(φ/2), from tanh φ.
-                let c = 1.0 / ((1.0 - x) * (1.0 + x)).sqrt();
-                let ch = (0.5 * (1.0 + c)).sqrt();
-                let s = 0.5 * x * c / ch;
-                (s, ch - h.cosh / h.sinh * s, s / h.sinh)
+        match hyper {
+            Some(_) if t < ALGEBRAIC_THETA => {
+                // From 0 to its zero the profile is v₀ sinh(φ − γx) / sinh φ (v₀ at 0, 0 at
+                // φ): its integral is v₀ tanh(φ/2) / γ, tanh(φ/2) = x / (1 + √(1 − x²)). One
+                // square root; its error from x's rounding grows as 1/cosh²φ falls, so not
+                // for larger θ.
+                v0 * (x / (1.0 + ((1.0 - x) * (1.0 + x)).sqrt())) / t
             }
             _ => {
+                // ∫₀^{x₀} v dx · γ sinh θ = v₀ (cosh θ − cosh(θ − φ)) + v₁ (cosh φ − 1), written
+                // without the cancellation of the differences of cosines: 2 sinh(φ/2) (v₀ r₀ +
+                // v₁ r₁) with r₀ = sinh(θ − φ/2) / sinh θ and r₁ = sinh(φ/2) / sinh θ; it does
+                // not move with φ's rounding (the profile is 0 there).
                 let phi = x.atanh();
                 let s = (0.5 * phi).sinh();
                 let (r0, r1) = match hyper {
                     Some(h) => ((t - 0.5 * phi).sinh() / h.sinh, s / h.sinh),
                     None => (sinh_ratio(t - 0.5 * phi, t), sinh_ratio(0.5 * phi, t)),
                 };
-                (s, r0, r1)
+                2.0 * s * (v0 * r0 + v1 * r1) / t
             }
-        };
-        2.0 * s * (v0 * r0 + v1 * r1) / t
+        }
     };
     if v0 > 0.0 {
         part0
