@@ -72,7 +72,7 @@ pub(crate) struct LdlFactor {
 
 /// The elimination order of a graph's unknowns, given by its edges: `perm` (new -> old).
 /// Minimum degree, interleaved where that fills the factor no more than plain minimum
-/// degree does (it never has on the networks measured; see `minimum_degree`).
+/// degree does (on the benchmarks' lines it fills exactly as much; see `minimum_degree`).
 pub(crate) fn elimination_order(n: usize, edges: &[(u32, u32)]) -> Vec<u32> {
     let plain = minimum_degree(n, edges, false);
     let interleaved = minimum_degree(n, edges, true);
