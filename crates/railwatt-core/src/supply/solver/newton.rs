@@ -255,18 +255,7 @@ impl Workspace {
         }
         self.load_residual(net);
         self.fold_ideal_sides(net);
-        // One plain loop per array (a chained iterator is several times slower here); the
-        // sum runs in the same order.
-        let (mut mx, mut sq) = (0.0f64, 0.0f64);
-        for part in [&self.fixed.f, &self.chain.fc, &self.chain.fr] {
-            for v in part.iter() {
-                // As `f64::max` (a NaN is passed over), without its branches.
-                let a = v.abs();
-                mx = if a > mx { a } else { mx };
-                sq += v * v;
-            }
-        }
-        (mx, sq)
+        largest_and_squares([&self.fixed.f, &self.chain.fc, &self.chain.fr])
     }
 
     /// Mismatch of a span with no loads: one conductance each for its contact and return.
@@ -416,14 +405,8 @@ impl Workspace {
                 theta = theta.min(0.8 * u / -du);
             }
         }
-        for part in [&self.fixed.dx, &self.chain.dzc, &self.chain.dzr] {
-            for d in part.iter() {
-                // As `f64::max`, without its branches.
-                let a = d.abs();
-                max_dv = if a > max_dv { a } else { max_dv };
-            }
-        }
-        self.max_dv = max_dv;
+        let (largest, _) = largest_and_squares([&self.fixed.dx, &self.chain.dzc, &self.chain.dzr]);
+        self.max_dv = max_dv.max(largest);
         theta
     }
 
@@ -443,5 +426,61 @@ impl Workspace {
                 g.lambda = g.lambda_old + theta * (g.lambda_new - g.lambda_old);
             }
         }
+    }
+}
+
+/// The largest |v| over `parts` (a NaN passed over, as `f64::max`) and the sum of their
+/// squares. In four partial maxima and sums, one per lane of four values: a single running
+/// sum waits on each addition before the next, four overlap (a plain loop per array; a
+/// chained iterator is several times slower here).
+fn largest_and_squares(parts: [&[f64]; 3]) -> (f64, f64) {
+    let (mut mx, mut sq) = ([0.0f64; 4], [0.0f64; 4]);
+    for part in parts {
+        let chunks = part.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for k in 0..4 {
+                // Without `f64::max`'s branches.
+                let a = c[k].abs();
+                mx[k] = if a > mx[k] { a } else { mx[k] };
+                sq[k] += c[k] * c[k];
+            }
+        }
+        for (k, v) in rest.iter().enumerate() {
+            let a = v.abs();
+            mx[k] = if a > mx[k] { a } else { mx[k] };
+            sq[k] += v * v;
+        }
+    }
+    let largest = mx[0].max(mx[1]).max(mx[2].max(mx[3]));
+    (largest, (sq[0] + sq[1]) + (sq[2] + sq[3]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::largest_and_squares;
+
+    #[test]
+    fn the_lanes_give_the_plain_loops_maximum_and_sum_of_squares() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e3
+        };
+        for n in [0usize, 1, 3, 4, 5, 17, 64] {
+            let parts: Vec<Vec<f64>> = (0..3).map(|k| (0..n + k).map(|_| next()).collect()).collect();
+            let (mut mx, mut sq) = (0.0f64, 0.0f64);
+            for v in parts.iter().flatten() {
+                mx = mx.max(v.abs());
+                sq += v * v;
+            }
+            let (lanes_mx, lanes_sq) = largest_and_squares([&parts[0], &parts[1], &parts[2]]);
+            assert_eq!(lanes_mx, mx);
+            assert!((lanes_sq - sq).abs() <= 1e-14 * sq, "{lanes_sq} against {sq}");
+        }
+        // A NaN is passed over by the maximum (as `f64::max`) and spoils the sum.
+        let (mx, sq) = largest_and_squares([&[1.0, f64::NAN, -3.0], &[2.0], &[]]);
+        assert_eq!(mx, 3.0);
+        assert!(sq.is_nan());
     }
 }
