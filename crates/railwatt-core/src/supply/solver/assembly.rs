@@ -119,18 +119,12 @@ impl Workspace {
         }
     }
 
-    /// The Jacobian of the currents into earth: the leakage shunts at span ends (a chain's
-    /// nodes take theirs in its elimination) and the devices.
+    /// The Jacobian of the currents into earth: the leakage shunts at span ends as the
+    /// placement gathered them per unknown for the residual (`gather_earth_shunts`; a
+    /// chain's nodes take theirs in its elimination) and the devices.
     fn stamp_earth(&self, net: &Network, factor: &mut LdlFactor) {
-        for (s, span) in net.spans.iter().enumerate() {
-            let sp = self.spans[s];
-            let (a_s, b_s) = if sp.count == 0 || span.ideal.ret() {
-                (span.return_shunt_s, span.return_shunt_s)
-            } else {
-                (self.chain.hr[sp.first as usize], sp.last_return_shunt_s)
-            };
-            factor.add(span.slots[1], a_s);
-            factor.add(span.slots[3], b_s);
+        for (&slot, &g) in self.earth_slots.iter().zip(&self.earth_shunt_s) {
+            factor.add(slot, g);
         }
         for (d, dev) in net.devices.iter().enumerate() {
             if dev.active {

@@ -8,6 +8,7 @@
 //!   groups `0..n_chain` are the chain nodes (span by span, in order along each span), the
 //!   others sit at fixed points.
 
+use super::super::ldl::Slot;
 use super::super::leaky::{StretchLeak, Theta};
 use super::super::network::{Network, NONE};
 use super::super::TrainLoad;
@@ -201,6 +202,8 @@ pub(super) struct Workspace {
     /// two ends among them (`NONE` where it does not leak).
     pub(super) earth_unknowns: Vec<u32>,
     pub(super) span_earth_ends: Vec<[u32; 2]>,
+    /// Per entry of `earth_unknowns`, its diagonal's slot.
+    pub(super) earth_slots: Vec<Slot>,
     /// This step's leakage shunts (S): per entry of `earth_unknowns`, their sum there; per
     /// chain node, those of its two segments (`Workspace::gather_earth_shunts`).
     pub(super) earth_shunt_s: Vec<f64>,
@@ -247,6 +250,7 @@ impl Workspace {
         let (earth_unknowns, span_earth_ends) = earth_ends(net);
         Workspace {
             earth_shunt_s: vec![0.0; earth_unknowns.len()],
+            earth_slots: earth_unknowns.iter().map(|&i| net.pattern.slot(i, i)).collect(),
             earth_unknowns,
             span_earth_ends,
             mu: 1.0,
