@@ -149,14 +149,17 @@ class ColumnLine(Line2D):
         x, y = xy[finite, 0], xy[finite, 1]
         if len(x) < 2 or not np.all(x[1:] >= x[:-1]):
             return False
-        width = self.get_linewidth() * dpi / 72.0
-        return swinging_share(x, y, width) >= self.min_swinging_share
+        return swinging_share(x, y, self._width_px(dpi)) >= self.min_swinging_share
+
+    def _width_px(self, dpi: float) -> float:
+        """The line's width in pixels (its width is in points)."""
+        return float(self.get_linewidth()) * dpi / 72.0
 
     def _draw_outline(self, renderer: Any, xy: Floats) -> None:
         """Fill the region the stroke covers, a polygon per piece between gaps."""
         x, y = xy[:, 0], xy[:, 1]
         finite = np.isfinite(x) & np.isfinite(y)
-        half_w = self.get_linewidth() * renderer.dpi / 72.0 / 2.0  # points to pixels
+        half_w = self._width_px(renderer.dpi) / 2.0
         outlines = [stroke_outline(x[r], y[r], half_w) for r in _runs(finite)]
         path = Path.make_compound_path(*(Path(o, closed=True) for o in outlines))
         renderer.open_group("line2d", self.get_gid())

@@ -15,7 +15,7 @@
 
 use std::collections::BTreeMap;
 
-use super::ldl::{elimination_order, LdlPattern, Slot};
+use super::ldl::{ordered_pattern, LdlPattern, Slot};
 use super::leaky;
 use super::network::{Branch, DeviceLaw, DeviceOwner, EarthDevice, Feed, FixedPoint, Ideal, Network, Span, NONE};
 use super::{
@@ -567,21 +567,12 @@ impl Pattern {
         }
         // Order (minimum degree, interleaved), renumber, factor symbolically.
         let n = unknowns.no_load_v.len();
-        let perm = elimination_order(n, &edges);
-        let mut new_of = vec![0u32; n];
-        for (new, &old) in perm.iter().enumerate() {
-            new_of[old as usize] = new as u32;
-        }
+        let (ldl, new_of) = ordered_pattern(n, &edges);
         let mut no_load_potential_v = vec![0.0; n];
         for (old, &x) in unknowns.no_load_v.iter().enumerate() {
             no_load_potential_v[new_of[old] as usize] = x;
         }
-        let mut pattern =
-            Pattern { ldl: LdlPattern::default(), new_of, conductor_spans, branch_ends, no_load_potential_v };
-        let renumbered: Vec<(u32, u32)> =
-            edges.iter().map(|&(a, b)| (pattern.renumber(a), pattern.renumber(b))).collect();
-        pattern.ldl = LdlPattern::new(n, &renumbered);
-        pattern
+        Pattern { ldl, new_of, conductor_spans, branch_ends, no_load_potential_v }
     }
 
     /// The final number of an unknown of step 4.

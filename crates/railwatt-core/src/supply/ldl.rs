@@ -70,27 +70,29 @@ pub(crate) struct LdlFactor {
     negative: u32,
 }
 
-/// The elimination order of a graph's unknowns, given by its edges: `perm` (new -> old).
-/// Minimum degree, interleaved where that fills the factor no more than plain minimum
-/// degree does (on the benchmarks' lines it fills exactly as much; see `minimum_degree`).
-pub(crate) fn elimination_order(n: usize, edges: &[(u32, u32)]) -> Vec<u32> {
-    let plain = minimum_degree(n, edges, false);
-    let interleaved = minimum_degree(n, edges, true);
-    if factor_entries(n, edges, &interleaved) <= factor_entries(n, edges, &plain) {
+/// The symbolic factor of a graph's matrix (its edges; no `NONE`) in its elimination
+/// order, with each unknown's new number (old -> new): minimum degree, interleaved where
+/// that fills the factor no more than plain minimum degree does (on the benchmarks' lines
+/// it fills exactly as much; see `minimum_degree`).
+pub(crate) fn ordered_pattern(n: usize, edges: &[(u32, u32)]) -> (LdlPattern, Vec<u32>) {
+    let plain = pattern_in_order(n, edges, &minimum_degree(n, edges, false));
+    let interleaved = pattern_in_order(n, edges, &minimum_degree(n, edges, true));
+    if interleaved.0.nnz() <= plain.0.nnz() {
         interleaved
     } else {
         plain
     }
 }
 
-/// Entries of the factor of a graph's matrix eliminated in the order `perm`.
-fn factor_entries(n: usize, edges: &[(u32, u32)], perm: &[u32]) -> usize {
+/// The symbolic factor of a graph's matrix eliminated in the order `perm` (new -> old),
+/// with each unknown's new number (old -> new).
+pub(crate) fn pattern_in_order(n: usize, edges: &[(u32, u32)], perm: &[u32]) -> (LdlPattern, Vec<u32>) {
     let mut new_of = vec![0u32; n];
     for (new, &old) in perm.iter().enumerate() {
         new_of[old as usize] = new as u32;
     }
     let renumbered: Vec<(u32, u32)> = edges.iter().map(|&(a, b)| (new_of[a as usize], new_of[b as usize])).collect();
-    LdlPattern::new(n, &renumbered).nnz()
+    (LdlPattern::new(n, &renumbered), new_of)
 }
 
 /// Minimum-degree ordering of a graph given by its edges; returns `perm` (new -> old).
@@ -387,16 +389,6 @@ mod tests {
         depth.into_iter().max().unwrap_or(0)
     }
 
-    fn pattern_in_order(n: usize, edges: &[(u32, u32)], perm: &[u32]) -> LdlPattern {
-        let mut new_of = vec![0u32; n];
-        for (new, &old) in perm.iter().enumerate() {
-            new_of[old as usize] = new as u32;
-        }
-        let renumbered: Vec<(u32, u32)> =
-            edges.iter().map(|&(a, b)| (new_of[a as usize], new_of[b as usize])).collect();
-        LdlPattern::new(n, &renumbered)
-    }
-
     #[test]
     fn interleaved_minimum_degree_halves_a_ladders_critical_path_with_the_same_fill() {
         // A double track: two rails of 40 nodes, a rung at every node (cross-bonds).
@@ -410,8 +402,8 @@ mod tests {
             }
         }
         let n = 2 * rungs as usize;
-        let plain = pattern_in_order(n, &edges, &minimum_degree(n, &edges, false));
-        let interleaved = pattern_in_order(n, &edges, &minimum_degree(n, &edges, true));
+        let (plain, _) = pattern_in_order(n, &edges, &minimum_degree(n, &edges, false));
+        let (interleaved, _) = pattern_in_order(n, &edges, &minimum_degree(n, &edges, true));
         assert_eq!(interleaved.nnz(), plain.nnz());
         let (cp_plain, cp_interleaved) = (critical_path(&plain), critical_path(&interleaved));
         assert!(cp_plain >= n - 2, "plain minimum degree eliminates from one end: {cp_plain}");
@@ -429,12 +421,12 @@ mod tests {
         for _ in 0..50 {
             let n = 5 + next(40) as usize;
             let edges: Vec<(u32, u32)> = (0..2 * n).map(|_| (next(n as u64) as u32, next(n as u64) as u32)).collect();
-            let order = elimination_order(n, &edges);
-            let mut seen = order.clone();
+            let (ordered, new_of) = ordered_pattern(n, &edges);
+            let mut seen = new_of.clone();
             seen.sort_unstable();
             assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
-            let plain = minimum_degree(n, &edges, false);
-            assert!(factor_entries(n, &edges, &order) <= factor_entries(n, &edges, &plain));
+            let (plain, _) = pattern_in_order(n, &edges, &minimum_degree(n, &edges, false));
+            assert!(ordered.nnz() <= plain.nnz());
         }
     }
 
@@ -443,13 +435,7 @@ mod tests {
         // Ring of 6 nodes plus a chord, grounded through the diagonal.
         let edges: Vec<(u32, u32)> = vec![(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0), (1, 4)];
         let n = 6;
-        let perm = elimination_order(n, &edges);
-        let mut inv = vec![0u32; n];
-        for (new, &old) in perm.iter().enumerate() {
-            inv[old as usize] = new as u32;
-        }
-        let pe: Vec<(u32, u32)> = edges.iter().map(|&(a, b)| (inv[a as usize], inv[b as usize])).collect();
-        let pattern = LdlPattern::new(n, &pe);
+        let (pattern, inv) = ordered_pattern(n, &edges);
         let mut ldl = LdlFactor::new(&pattern);
         let mut dense = vec![vec![0.0; n]; n];
         ldl.clear();

@@ -379,12 +379,6 @@ impl StretchLeak {
         StretchLeak { leaks: true, big_g, t, hyper, mean_factor, shunt, loss: loss_coefficients(t, hyper) }
     }
 
-    /// Its π's shunt to earth at each end (S).
-    #[inline]
-    pub(crate) fn shunt_s(&self) -> f64 {
-        self.shunt
-    }
-
     /// (its π shunt at each end (S), its stray current (A), its loss (W)) with its nodes at
     /// `v0` and `v1` (V).
     #[inline]

@@ -38,33 +38,9 @@ impl SpanReturn {
 }
 
 impl Workspace {
-    /// Calls `each(v0, v1, shunt_s)` for every stretch of return between two nodes (a span
-    /// without vehicles, or a segment of a chain) with its π's shunt at each end; an ideal
-    /// return's span as one stretch.
-    fn for_each_shunt(&self, net: &Network, mut each: impl FnMut(f64, f64, f64)) {
-        let (v, ch) = (&self.fixed.v, &self.chain);
-        for (s, span) in net.spans.iter().enumerate() {
-            if net.return_earth_s_per_m[span.conductor as usize] == 0.0 {
-                continue;
-            }
-            let [_, ra, _, rb] = span.vars;
-            let sp = self.spans[s];
-            if sp.count == 0 || span.ideal.ret() {
-                each(pot(v, ra), pot(v, rb), self.span_returns[s].leak.shunt_s());
-                continue;
-            }
-            let mut r0 = pot(v, ra);
-            for n in sp.first as usize..(sp.first + sp.count) as usize {
-                each(r0, ch.zr[n], ch.hr[n]);
-                r0 = ch.zr[n];
-            }
-            each(r0, pot(v, rb), sp.last_return_shunt_s);
-        }
-    }
-
     /// The returns' leakage at the present potentials; per conductor, its stray current
-    /// added into `per_conductor`. Stretch by stretch in the order of
-    /// [`for_each_shunt`](Self::for_each_shunt), a span's chain read as slices.
+    /// added into `per_conductor`. Stretch by stretch (a span without vehicles, or a segment
+    /// of a chain; an ideal return's span as one stretch), a span's chain read as slices.
     pub(super) fn leakage(&self, net: &Network, per_conductor: &mut [f64]) -> Leakage {
         let (v, ch) = (&self.fixed.v, &self.chain);
         let mut sum = Leakage::default();
@@ -108,9 +84,16 @@ impl Workspace {
         if !net.earthed {
             return 0.0;
         }
-        // Only the shunts' power: not the leakage's integrals (stray current, loss).
+        // Only the shunts' power, as the placement gathered them for the residual (whose
+        // term this is the gradient of): not the leakage's integrals (stray current, loss).
+        let (v, zr) = (&self.fixed.v, &self.chain.zr);
         let mut shunt_w = 0.0;
-        self.for_each_shunt(net, |v0, v1, shunt| shunt_w += shunt * (v0 * v0 + v1 * v1));
+        for (&i, &g) in self.earth_unknowns.iter().zip(&self.earth_shunt_s) {
+            shunt_w += g * pot(v, i) * pot(v, i);
+        }
+        for (z, g) in zr.iter().zip(&self.chain_shunt_s) {
+            shunt_w += g * z * z;
+        }
         let mut e = 0.5 * shunt_w;
         for dev in net.devices.iter().filter(|d| d.active) {
             e += device_energy(dev.law, pot(&self.fixed.v, net.points[dev.point as usize].ret));
