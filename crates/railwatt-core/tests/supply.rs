@@ -17,7 +17,9 @@ fn at(k: usize, x: f64) -> Position {
     Position::new(k, x)
 }
 
-/// Substations' output = vehicles' line power + losses, to 1e-9 relative.
+/// Substations' output = vehicles' line power + losses, to 1e-9 relative and 1e-7 W: a
+/// solve may stop 1e-10 A from balance at a node (a chord step's deepest stop, a thousandth
+/// of the tolerance), 1e-7 W at 1 kV.
 fn assert_balance(sol: &Solution) {
     let out: f64 = sol.substations.iter().map(|s| s.power_w).sum();
     let line: f64 = sol.trains.iter().map(|t| t.line_power_w).sum();
@@ -26,7 +28,7 @@ fn assert_balance(sol: &Solution) {
         + sol.losses_w()
         + 1.0;
     let err = out - line - sol.losses_w();
-    assert!(err.abs() <= 1e-9 * scale, "energy balance off by {err} W (scale {scale} W)");
+    assert!(err.abs() <= 1e-9 * scale + 1e-7, "energy balance off by {err} W (scale {scale} W)");
     for t in &sol.trains {
         assert!(t.voltage_v.is_finite() && t.current_a.is_finite() && t.resistor_power_w >= 0.0);
     }

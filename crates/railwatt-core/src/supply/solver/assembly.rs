@@ -73,6 +73,7 @@ impl Workspace {
             stable &= negative == 0;
         }
         self.stable = stable;
+        self.keep_for_chord();
         for s in 0..net.spans.len() {
             if self.spans[s].count == 0 {
                 continue;
@@ -84,6 +85,78 @@ impl Workspace {
             }
         }
         Ok(())
+    }
+
+    /// Whether the factorisation just made can serve chord steps, and the branches of the
+    /// substations and devices it was made on.
+    fn keep_for_chord(&mut self) {
+        let constrained = self.groups.iter().any(|g| g.state.is_constraint());
+        self.chord_allowed = !self.one_sided_chain && !constrained && self.shift_s == 0.0;
+        let feeds = self.feeds.iter().chain(&self.devices).map(|f| f.conductance_s);
+        self.factored_feed_s.clear();
+        self.factored_feed_s.extend(feeds);
+    }
+
+    /// Whether every substation and device is on the branch of its law (the same
+    /// conductance) it was factored on.
+    pub(super) fn branches_as_factored(&self) -> bool {
+        let now = self.feeds.iter().chain(&self.devices).map(|f| f.conductance_s);
+        self.factored_feed_s.iter().zip(now).all(|(&was, is)| was == is)
+    }
+
+    /// A chord step: J Δ = −F on the Jacobian of the last Newton step, through its factor
+    /// and its chains' eliminations (only the right-hand sides are swept again). For where
+    /// that Jacobian still holds (`chord_allowed`, the same active set and branches): the
+    /// loads' conductances have moved by a fraction of the last step, so the step converges
+    /// at that fraction's rate at the cost of a solve, without an assembly or a
+    /// factorisation.
+    pub(super) fn chord_step(&mut self, net: &Network, factor: &LdlFactor) {
+        debug_assert!(self.chord_allowed);
+        for (d, f) in self.fixed.dx.iter_mut().zip(&self.fixed.f) {
+            *d = -f;
+        }
+        for s in 0..net.spans.len() {
+            if self.spans[s].count > 0 {
+                self.chain_right_hand_side(net, s);
+            }
+        }
+        factor.solve(&net.pattern, &mut self.fixed.dx);
+        for s in 0..net.spans.len() {
+            if self.spans[s].count > 0 {
+                self.back_substitute(net, s);
+            }
+        }
+    }
+
+    /// The right-hand-side half of `eliminate_chain` on its stored eliminations: each
+    /// node's ω for the present mismatch, and what the chain adds to its ends' right-hand
+    /// sides.
+    fn chain_right_hand_side(&mut self, net: &Network, s: usize) {
+        let sp = self.spans[s];
+        let first = sp.first as usize;
+        let last = first + sp.count as usize - 1;
+        let ch = &mut self.chain;
+        let (mut rhs_a, mut carry_f) = ([0.0; 2], [0.0; 2]);
+        for n in first..=last {
+            let (gcr, grr) =
+                if n < last { (ch.gc[n + 1], ch.gr[n + 1]) } else { (sp.last_contact_s, sp.last_return_s) };
+            let e = &mut ch.elim[n];
+            let ft = [-ch.fc[n] + carry_f[0], -ch.fr[n] + carry_f[1]];
+            let w = e.w;
+            let om = [w[0] * ft[0] + w[1] * ft[1], w[1] * ft[0] + w[2] * ft[1]];
+            let c = e.c;
+            rhs_a[0] += c[0] * om[0] + c[2] * om[1];
+            rhs_a[1] += c[1] * om[0] + c[3] * om[1];
+            carry_f = [gcr * om[0], grr * om[1]];
+            e.ft = ft;
+            e.om = om;
+        }
+        let [ca, ra, cb, rb] = net.spans[s].vars;
+        let dx = &mut self.fixed.dx;
+        add_at(dx, ca, rhs_a[0]);
+        add_at(dx, ra, rhs_a[1]);
+        add_at(dx, cb, carry_f[0]);
+        add_at(dx, rb, carry_f[1]);
     }
 
     /// The right-hand side −F and the stamps of links, substations and the groups at fixed

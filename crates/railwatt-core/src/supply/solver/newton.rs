@@ -18,6 +18,11 @@ const TOL_REL: f64 = 1e-10;
 const TOL_ROUND_PER_SV: f64 = 8.0 * f64::EPSILON;
 /// Newton iterations over a whole solve (all continuation steps) before giving up.
 const MAX_TOTAL_ITER: u32 = 100_000;
+/// A chord step's contraction of the largest mismatch, against the last step's: about
+/// twice (measured on the benchmarks' lines).
+const CHORD_RATE: f64 = 2.0;
+/// How far inside the tolerance a chord step must be predicted to land.
+const CHORD_DEPTH: f64 = 1e-3;
 
 impl Workspace {
     /// Newton iterations at the present load scale `mu`, at most `max_iter`; `total` counts
@@ -36,12 +41,15 @@ impl Workspace {
         self.factored_current = false;
         self.evaluate(net, loads);
         let (mut mx, mut sq) = self.residual(net);
+        // The last step contracted the mismatch enough for a chord step to follow it.
+        let mut chord_next = false;
         for _ in 0..=max_iter {
             if self.update_states(net, loads) {
                 self.evaluate(net, loads);
                 (mx, sq) = self.residual(net);
                 self.max_dv = f64::INFINITY;
                 self.factored_current = false;
+                chord_next = false;
             }
             let tol = self.tolerance(net);
             // A state entered with no current mismatch (a clamp hit by the starting point
@@ -57,10 +65,23 @@ impl Workspace {
             if *total > MAX_TOTAL_ITER {
                 return Err(Stop::MaxIter);
             }
-            self.newton_step(net, factor)?;
-            self.factored_current = true;
+            if chord_next {
+                self.chord_step(net, factor);
+            } else {
+                self.newton_step(net, factor)?;
+                self.factored_current = true;
+            }
+            let mx_before = mx;
             (mx, sq) = self.line_search(net, loads, sq);
             self.check_divergence(net)?;
+            // A chord step contracts the mismatch at about twice the rate of the Newton
+            // step before it (its Jacobian is one step old): taken only where that lands
+            // deep within the tolerance, as Newton's last step does, so that one chord step
+            // ends the solve as precisely.
+            chord_next = self.chord_allowed
+                && self.full_step
+                && CHORD_RATE * mx * (mx / mx_before) <= CHORD_DEPTH * self.tolerance(net)
+                && self.branches_as_factored();
         }
         Err(Stop::MaxIter)
     }

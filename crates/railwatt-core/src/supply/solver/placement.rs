@@ -129,11 +129,13 @@ impl Workspace {
     /// Segment conductances and first-guess potentials of the chain nodes: the previous
     /// step's for a load that was solved, else linear between the span's ends.
     fn first_guess_in_spans(&mut self, net: &Network) {
+        self.one_sided_chain = false;
         for (s, span) in net.spans.iter().enumerate() {
             let cnt = self.spans[s].count as usize;
             if cnt == 0 {
                 continue;
             }
+            self.one_sided_chain |= matches!(span.ideal, Ideal::Contact | Ideal::Return);
             let cond = &net.conductors[span.conductor as usize];
             let (rc, rr) = (cond.contact_ohm_per_m, cond.return_ohm_per_m);
             // An ideal side has no segments: its conductance is 0 and every chain node's

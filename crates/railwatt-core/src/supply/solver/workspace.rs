@@ -194,6 +194,8 @@ pub(super) struct Workspace {
     pub(super) groups_bak: Vec<Group>,
     /// Number of chain nodes (the first groups).
     pub(super) n_chain: usize,
+    /// Some chain this step is on a span with an ideal side (`one_side.rs`).
+    pub(super) one_sided_chain: bool,
     pub(super) chain: Chain,
     pub(super) spans: Vec<SpanNodes>,
     /// Per span: its return without vehicles.
@@ -241,6 +243,11 @@ pub(super) struct Workspace {
     /// The last factorisation was at the present active set (and shift 0), so `stable` is
     /// about the present state.
     pub(super) factored_current: bool,
+    /// The last factorisation can serve a chord step (`assembly::chord_step`): no voltage
+    /// constraint, no chain on a span with an ideal side, no shift.
+    pub(super) chord_allowed: bool,
+    /// The substations' and earth devices' conductances it was factored with (S).
+    pub(super) factored_feed_s: Vec<f64>,
 }
 
 impl Workspace {
