@@ -248,9 +248,9 @@ impl Workspace {
     /// Current mismatch at every unknown (constraint currents included); returns (largest,
     /// sum of squares).
     pub(super) fn residual(&mut self, net: &Network) -> (f64, f64) {
+        // The chain nodes' mismatches are written by their spans' walks (every node is in
+        // one span), the fixed unknowns' are sums over every element.
         self.fixed.f.fill(0.0);
-        self.chain.fc.fill(0.0);
-        self.chain.fr.fill(0.0);
         for s in 0..net.spans.len() {
             if self.spans[s].count == 0 {
                 self.span_residual(net, s);
@@ -275,7 +275,9 @@ impl Workspace {
             self.earth_residual(net);
         }
         self.load_residual(net);
-        self.fold_ideal_sides(net);
+        if self.one_sided_chain {
+            self.fold_ideal_sides(net);
+        }
         largest_and_squares([&self.fixed.f, &self.chain.fc, &self.chain.fr])
     }
 
@@ -310,8 +312,9 @@ impl Workspace {
                 ch.fc[n - 1] += ic;
                 ch.fr[n - 1] += ir;
             }
-            ch.fc[n] -= ic;
-            ch.fr[n] -= ir;
+            // The node's first term.
+            ch.fc[n] = -ic;
+            ch.fr[n] = -ir;
             pc = ch.zc[n];
             pr = ch.zr[n];
         }

@@ -3,7 +3,7 @@
 //! chain nodes, the first guess of their potentials and of their groups' limits.
 
 use super::super::leaky;
-use super::super::network::{pot, Ideal, Network, NONE};
+use super::super::network::{pot, FixedPoint, Ideal, Network, NONE};
 use super::super::TrainLoad;
 use super::laws::{lower_clamp, upper_clamp, Limit};
 use super::workspace::{Elimination, Group, LoadMemo, Workspace, NO_GROUP};
@@ -32,19 +32,32 @@ impl Workspace {
 
     /// Fills `sort_buf` with (node key, offset, load) for every supplied load, sorted. The
     /// key of a load at a fixed point is `spans + its node` (points joined ideally are one
-    /// node), of a load inside span s, `s`.
+    /// node), of a load inside span s, `s`. The loads are listed in the last step's order
+    /// first: they seldom change places, so the sort finds them in order.
     fn sort_by_node(&mut self, net: &Network, loads: &[TrainLoad]) {
+        let m = loads.len();
+        self.listed.clear();
+        self.listed.resize(m, false);
+        self.visit.clear();
+        for &(_, _, i) in &self.sort_buf {
+            if (i as usize) < m && !self.listed[i as usize] {
+                self.listed[i as usize] = true;
+                self.visit.push(i);
+            }
+        }
+        self.visit.extend((0..m as u32).filter(|&i| !self.listed[i as usize]));
         self.sort_buf.clear();
         let nspan = net.spans.len() as u32;
-        for (i, t) in loads.iter().enumerate() {
+        for &i in &self.visit {
+            let t = &loads[i as usize];
             let k = t.at.conductor;
             if !net.supplied[k] {
                 continue;
             }
-            let range = net.points_of(k);
-            let pts = &net.points[range.clone()];
+            let pts = &net.points[net.points_of(k)];
             let x = t.at.offset_m.clamp(0.0, net.conductors[k].length_m);
-            let j = pts.partition_point(|p| p.offset_m <= x).max(1); // pts[j-1] <= x < pts[j]
+            let j = point_after(pts, x, self.loads[i as usize].point_after);
+            self.loads[i as usize].point_after = j as u32;
             let span = net.conductor_spans[k] + (j - 1).min(pts.len() - 2) as u32;
             // Within the merge distance of a fixed point, or on a span ideal on both sides:
             // at the fixed point's node.
@@ -56,7 +69,7 @@ impl Workspace {
             } else {
                 span
             };
-            self.sort_buf.push((key, x, i as u32));
+            self.sort_buf.push((key, x, i));
         }
         self.sort_buf.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
     }
@@ -270,4 +283,16 @@ impl Workspace {
             }
         }
     }
+}
+
+/// The first of a conductor's points beyond `x` (at least 1): `pts[j - 1] <= x < pts[j]`
+/// inside the conductor. `hint`, the answer of the load's last step, is tried first (a
+/// vehicle stays between the same points for many steps).
+#[inline]
+fn point_after(pts: &[FixedPoint], x: f64, hint: u32) -> usize {
+    let h = hint as usize;
+    if h >= 1 && h < pts.len() && pts[h - 1].offset_m <= x && x < pts[h].offset_m {
+        return h;
+    }
+    pts.partition_point(|p| p.offset_m <= x).max(1)
 }

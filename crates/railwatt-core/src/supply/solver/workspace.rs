@@ -72,6 +72,8 @@ pub(super) struct LoadMemo {
     pub(super) state: Limit,
     /// Its group's clamp level then (V).
     pub(super) level_v: f64,
+    /// The first point of its conductor beyond it then (`placement::point_after`).
+    pub(super) point_after: u32,
 }
 
 /// A span's chain nodes this step and the conductances of its last segment.
@@ -188,6 +190,10 @@ pub(super) struct Workspace {
     pub(super) load_group: Vec<u32>,
     /// Loads to place, as (node key, offset, load), sorted.
     pub(super) sort_buf: Vec<(u32, f64, u32)>,
+    /// The loads in the order they are placed (the last step's sorted order first), and
+    /// which of them are listed.
+    pub(super) visit: Vec<u32>,
+    pub(super) listed: Vec<bool>,
     /// Loads in group order: group g's members are `order[g.first..g.end]`.
     pub(super) order: Vec<u32>,
     pub(super) groups: Vec<Group>,
