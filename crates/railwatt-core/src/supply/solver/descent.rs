@@ -45,6 +45,7 @@ impl Workspace {
     ) -> Result<(), Stop> {
         let mut shift = 0.0f64;
         let mut in_basin = 0;
+        let g_max = self.largest_conductance(net);
         let result = (|| {
             for _ in 0..MAX_DESCENT_ITER {
                 self.evaluate_piecewise(net, loads);
@@ -61,7 +62,7 @@ impl Workspace {
                 self.check_divergence(net)?;
                 if full {
                     shift *= 0.25;
-                    if shift < 1e-9 * self.g_max {
+                    if shift < 1e-9 * g_max {
                         shift = 0.0;
                     }
                 }

@@ -22,8 +22,6 @@ impl Workspace {
         self.make_groups(net);
         self.size_chain();
         self.first_guess_in_spans(net);
-        self.g_max = self.largest_conductance(net);
-        self.floor_bound_s = self.conductance_sum(net);
         self.gather_earth_shunts(net);
         for g in 0..self.groups.len() {
             self.init_limits(net, g, loads);
@@ -140,9 +138,12 @@ impl Workspace {
     }
 
     /// Segment conductances and first-guess potentials of the chain nodes: the previous
-    /// step's for a load that was solved, else linear between the span's ends.
+    /// step's for a load that was solved, else linear between the span's ends. Sums every
+    /// conductance of the step's system once into `floor_bound_s`: no node's rounding floor
+    /// (`floor_s`) is larger.
     fn first_guess_in_spans(&mut self, net: &Network) {
         self.one_sided_chain = false;
+        let mut sum_s = self.fixed_conductance_sum_s;
         for (s, span) in net.spans.iter().enumerate() {
             let cnt = self.spans[s].count as usize;
             if cnt == 0 {
@@ -177,6 +178,7 @@ impl Workspace {
                 let x = ch.x_m[n];
                 ch.gc[n] = g(ic, rc, x - xprev);
                 (ch.gr[n], ch.hr[n], ch.theta[n]) = pi(x - xprev);
+                sum_s += ch.gc[n] + ch.gr[n];
                 xprev = x;
                 let memo = self.loads[self.order[self.groups[n].first as usize] as usize];
                 if self.warm && memo.warm {
@@ -197,11 +199,14 @@ impl Workspace {
             self.spans[s].last_contact_s = g(ic, rc, xb - xprev);
             let last = &mut self.spans[s];
             (last.last_return_s, last.last_return_shunt_s, last.last_theta) = pi(xb - xprev);
+            sum_s += last.last_contact_s + last.last_return_s;
         }
+        // Above the rounding of any one node's sum of the same conductances.
+        self.floor_bound_s = sum_s * (1.0 + 1e-9);
     }
 
     /// Largest conductance of this step's system (S): the fixed one's and the segments'.
-    fn largest_conductance(&self, net: &Network) -> f64 {
+    pub(super) fn largest_conductance(&self, net: &Network) -> f64 {
         let mut g_max = net.max_conductance_s;
         for n in 0..self.n_chain {
             g_max = g_max.max(self.chain.gc[n]).max(self.chain.gr[n]);
@@ -212,22 +217,6 @@ impl Workspace {
             }
         }
         g_max
-    }
-
-    /// Every conductance of this step's system once (S): no node's rounding floor
-    /// (`floor_s`) is larger.
-    fn conductance_sum(&self, net: &Network) -> f64 {
-        let mut sum = net.incident_s.iter().sum::<f64>();
-        for n in 0..self.n_chain {
-            sum += self.chain.gc[n] + self.chain.gr[n];
-        }
-        for sp in &self.spans {
-            if sp.count > 0 {
-                sum += sp.last_contact_s + sp.last_return_s;
-            }
-        }
-        // Above the rounding of any one node's sum of the same conductances.
-        sum * (1.0 + 1e-9)
     }
 
     /// Group `g`'s clamp sets: the upper clamps with the lowest voltage and the holds with

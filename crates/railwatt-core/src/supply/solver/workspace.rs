@@ -223,10 +223,10 @@ pub(super) struct Workspace {
     /// Largest element current of the present state (A), at least 1: the scale of the
     /// relative tolerance.
     pub(super) i_scale: f64,
-    /// Largest conductance of this step's system (S): the scale of the descent's shift.
-    pub(super) g_max: f64,
-    /// An upper bound of every node's `floor_s` this step (S).
+    /// An upper bound of every node's `floor_s` this step (S), and the fixed network's
+    /// part of it.
     pub(super) floor_bound_s: f64,
+    pub(super) fixed_conductance_sum_s: f64,
     /// Per fixed unknown, the conductances meeting at it this step (S): its rounding floor.
     pub(super) floor_s: Vec<f64>,
     /// Largest increment of the last Newton step (V).
@@ -266,6 +266,7 @@ impl Workspace {
             earth_slots: earth_unknowns.iter().map(|&i| net.pattern.slot(i, i)).collect(),
             earth_unknowns,
             span_earth_ends,
+            fixed_conductance_sum_s: net.incident_s.iter().sum(),
             mu: 1.0,
             fixed: Fixed {
                 v: vec![0.0; nvar],
