@@ -18,6 +18,8 @@ pub struct Trailing {
     head: usize,
     /// Steps seen.
     seen: u64,
+    /// `width` zeros: the row leaving a window that is not yet full.
+    zeros: Vec<f64>,
     pub windows: Vec<WindowSums>,
     /// Over every step of the run.
     pub total: Vec<f64>,
@@ -41,6 +43,38 @@ pub struct WindowSums {
 }
 
 impl WindowSums {
+    /// The step's values `x` in, the leaving row's `old` out; with `offer_at_s`, the sums
+    /// offered to their highest at that time, in the same pass.
+    #[inline]
+    fn add(&mut self, x: &[f64], old: &[f64], offer_at_s: Option<f64>) {
+        let sums = self.sum.iter_mut().zip(&mut self.sum_sq).zip(x).zip(old);
+        let Some(t_s) = offer_at_s else {
+            for (((s, q), &v), &o) in sums {
+                *s += v - o;
+                *q += v * v - o * o;
+            }
+            return;
+        };
+        let highest = self.max_sum.iter_mut().zip(&mut self.max_sum_at_s);
+        let highest_sq = self.max_sum_sq.iter_mut().zip(&mut self.max_sum_sq_at_s);
+        for (((((s, q), &v), &o), (m, at)), (mq, atq)) in sums.zip(highest).zip(highest_sq) {
+            *s += v - o;
+            *q += v * v - o * o;
+            offer(m, at, *s, t_s);
+            offer(mq, atq, *q, t_s);
+        }
+    }
+
+    /// Offers every sum to its highest at `t_s`.
+    fn offer_sums(&mut self, t_s: f64) {
+        for ((m, at), &s) in self.max_sum.iter_mut().zip(&mut self.max_sum_at_s).zip(&self.sum) {
+            offer(m, at, s, t_s);
+        }
+        for ((m, at), &s) in self.max_sum_sq.iter_mut().zip(&mut self.max_sum_sq_at_s).zip(&self.sum_sq) {
+            offer(m, at, s, t_s);
+        }
+    }
+
     /// Mean over the window of a sum of it.
     #[inline]
     pub fn mean(&self, sum: f64) -> f64 {
@@ -75,6 +109,7 @@ impl Trailing {
             cap,
             head: 0,
             seen: 0,
+            zeros: zeros.clone(),
             windows: lengths.iter().map(|&n| window(n)).collect(),
             total: zeros.clone(),
             total_sq: zeros,
@@ -102,27 +137,21 @@ impl Trailing {
         }
         let mut stale = false;
         for win in &mut self.windows {
-            let full_before = self.seen >= win.steps as u64;
-            if full_before {
-                // The row leaving: win.steps steps back (the row about to be overwritten
-                // when the window is the ring's length).
-                let mut at = self.head + self.cap - win.steps;
-                if at >= self.cap {
-                    at -= self.cap;
-                }
-                let old = &self.ring[at * w..at * w + w];
-                for (((s, q), &v), &o) in win.sum.iter_mut().zip(&mut win.sum_sq).zip(x).zip(old) {
-                    *s += v - o;
-                    *q += v * v - o * o;
-                }
+            // The row leaving: win.steps steps back (the row about to be overwritten when
+            // the window is the ring's length); zeros while the window fills.
+            let old = if self.seen >= win.steps as u64 {
+                let at = (self.head + self.cap - win.steps) % self.cap;
+                &self.ring[at * w..at * w + w]
             } else {
-                for ((s, q), &v) in win.sum.iter_mut().zip(&mut win.sum_sq).zip(x) {
-                    *s += v;
-                    *q += v * v;
-                }
-            }
+                &self.zeros[..]
+            };
             win.since_exact += 1;
-            stale |= win.since_exact >= win.steps;
+            let exact_now = win.since_exact >= win.steps;
+            stale |= exact_now;
+            // A window full after this step offers its sums to its highest in the same pass,
+            // unless they are recomputed first.
+            let offer = self.seen + 1 >= win.steps as u64 && !exact_now;
+            win.add(x, old, offer.then_some(t_s));
         }
         self.ring[self.head * w..self.head * w + w].copy_from_slice(x);
         self.head += 1;
@@ -135,23 +164,10 @@ impl Trailing {
                 if self.windows[k].since_exact >= self.windows[k].steps {
                     self.windows[k].since_exact = 0;
                     self.recompute(k);
+                    if self.full(k) {
+                        self.windows[k].offer_sums(t_s);
+                    }
                 }
-            }
-        }
-        for win in &mut self.windows {
-            if self.seen < win.steps as u64 {
-                break; // the windows are shortest first: none after is full either
-            }
-            // Selects rather than branches, so that the loops vectorise.
-            for ((m, at), &s) in win.max_sum.iter_mut().zip(&mut win.max_sum_at_s).zip(&win.sum) {
-                let higher = s > *m;
-                *at = if higher { t_s } else { *at };
-                *m = if higher { s } else { *m };
-            }
-            for ((m, at), &s) in win.max_sum_sq.iter_mut().zip(&mut win.max_sum_sq_at_s).zip(&win.sum_sq) {
-                let higher = s > *m;
-                *at = if higher { t_s } else { *at };
-                *m = if higher { s } else { *m };
             }
         }
     }
@@ -175,6 +191,15 @@ impl Trailing {
             }
         }
     }
+}
+
+/// `s` as the highest `m`, reached at `t_s`, where it is higher. Selects rather than
+/// branches, so that the loops vectorise.
+#[inline]
+fn offer(m: &mut f64, at: &mut f64, s: f64, t_s: f64) {
+    let higher = s > *m;
+    *at = if higher { t_s } else { *at };
+    *m = if higher { s } else { *m };
 }
 
 /// The highest value of a figure and the time it was reached.
