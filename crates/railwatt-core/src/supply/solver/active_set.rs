@@ -121,6 +121,10 @@ impl Workspace {
     /// own: back to that level, its set at the band's end (then taking the constraint
     /// back). True when it did.
     fn level_down(&mut self, g: usize, u: f64, loads: &[TrainLoad]) -> bool {
+        // A group's level is one of its members' clamps: with one member, none is below it.
+        if self.groups[g].end - self.groups[g].first < 2 {
+            return false;
+        }
         let Some(below) = self.levels_around(g, self.groups[g].clamp_v, loads).1 else { return false };
         if u >= below * (1.0 - 1e-9) {
             return false;
