@@ -270,7 +270,7 @@ impl Workspace {
             let c = &sweep.carry;
             let shift = self.shift_s;
             // The leakage shunts of its two return segments.
-            let hr = ch.hr[n] + if n < last { ch.hr[n + 1] } else { sp.last_return_shunt_s };
+            let hr = self.chain_shunt_s[n];
             let sm = [ch.gc[n] + gcr + l - c[0] + shift, -l - c[1], ch.gr[n] + grr + l - c[2] + hr + shift];
             self.chain_negative += block_negatives(grp, sm);
             let ft = [-ch.fc[n] + sweep.carry_f[0], -ch.fr[n] + sweep.carry_f[1]];

@@ -170,13 +170,14 @@ impl Workspace {
 
 impl Workspace {
     /// This step's leakage shunts after the placement: at the fixed points summed per
-    /// unknown, and per chain node, so that the residual takes them in one pass.
+    /// unknown, and per chain node (zeros without leakage), so that the residual and the
+    /// eliminations take them in one pass.
     pub(super) fn gather_earth_shunts(&mut self, net: &Network) {
+        self.chain_shunt_s.clear();
+        self.chain_shunt_s.resize(self.n_chain, 0.0);
         if !net.earthed {
             return;
         }
-        self.chain_shunt_s.clear();
-        self.chain_shunt_s.resize(self.n_chain, 0.0);
         let (sums, ch, chain_sums) = (&mut self.earth_shunt_s, &self.chain, &mut self.chain_shunt_s);
         sums.fill(0.0);
         for ((span, sp), &[ea, eb]) in net.spans.iter().zip(&self.spans).zip(&self.span_earth_ends) {

@@ -59,9 +59,9 @@ impl Workspace {
             let g_next = if n < last { go[n + 1] } else { g_last };
             let grp = &self.groups[n];
             let l = grp.conductance_s;
-            // On a return that is not ideal, the leakage shunts of its two segments.
-            let h =
-                if ret_ideal { 0.0 } else { ch.hr[n] + if n < last { ch.hr[n + 1] } else { sp.last_return_shunt_s } };
+            // On a return that is not ideal, the leakage shunts of its two segments (none
+            // on an ideal one).
+            let h = self.chain_shunt_s[n];
             let d = go[n] + g_next + l - d_carry + h + self.shift_s;
             let eq = e_q - l;
             let r = -fo[n] + r_carry;

@@ -213,7 +213,8 @@ pub(super) struct Workspace {
     /// Per entry of `earth_unknowns`, its diagonal's slot.
     pub(super) earth_slots: Vec<Slot>,
     /// This step's leakage shunts (S): per entry of `earth_unknowns`, their sum there; per
-    /// chain node, those of its two segments (`Workspace::gather_earth_shunts`).
+    /// chain node, those of its two segments, zeros without leakage
+    /// (`Workspace::gather_earth_shunts`).
     pub(super) earth_shunt_s: Vec<f64>,
     pub(super) chain_shunt_s: Vec<f64>,
     pub(super) feeds: Vec<FeedState>,
