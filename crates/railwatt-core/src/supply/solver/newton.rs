@@ -1,6 +1,8 @@
 //! Newton's method on the current balance at the present load scale: element currents,
 //! the mismatch at every unknown, the iteration with its active-set updates, and the damped
-//! line search.
+//! line search. Where the last full step predicts that a chord step (the last factor, only
+//! the right-hand sides swept again: `assembly::chord_step`) lands a thousandth inside the
+//! tolerance, one takes the place of the last Newton step; it counts as an iteration.
 
 use super::super::ldl::LdlFactor;
 use super::super::network::{add_at, pot, Ideal, Network};
