@@ -476,3 +476,39 @@ fn dense_solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     }
     true
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::super::ldl::LdlFactor;
+    use super::super::super::{Conductor, Network, Position, Substation, TrainLoad};
+    use super::super::workspace::Workspace;
+
+    #[test]
+    fn a_chord_step_on_the_jacobian_it_was_factored_at_is_the_newton_step() {
+        // Two spans between three substations, with chains of two and of three vehicles
+        // (drawing and regenerating; the second span's ends both unknowns, the first's
+        // return at end A the reference): the chord step's right-hand-side sweeps, from
+        // the stored eliminations, must give the increments of the Newton step they came
+        // from.
+        let line = Conductor { length_m: 6000.0, contact_ohm_per_m: 0.131e-3, return_ohm_per_m: 0.018e-3 };
+        let feed = |x: f64| Substation::diode(Position::new(0, x), 790.0, 0.033);
+        let net = Network::new(&[line], &[], &[feed(0.0), feed(3000.0), feed(6000.0)]).unwrap();
+        let at = |x: f64, p: f64| TrainLoad::new(Position::new(0, x), p);
+        let loads = [at(700.0, 1.2e6), at(2100.0, -0.6e6), at(3600.0, 0.8e6), at(4400.0, 1.5e6), at(5300.0, -0.5e6)];
+        let (mut work, mut factor) = (Workspace::new(&net), LdlFactor::new(&net.pattern));
+        work.start_cold(&net, &loads);
+        work.mu = 1.0;
+        work.evaluate(&net, &loads);
+        work.residual(&net);
+        work.newton_step(&net, &mut factor).unwrap();
+        assert!(work.chord_allowed && work.n_chain == 5);
+        let newton = [work.fixed.dx.clone(), work.chain.dzc.clone(), work.chain.dzr.clone()];
+        work.chord_step(&net, &factor);
+        let chord = [&work.fixed.dx, &work.chain.dzc, &work.chain.dzr];
+        let scale = newton.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(scale > 1.0, "the step moves the potentials: {scale} V");
+        for (a, b) in newton.iter().flatten().zip(chord.into_iter().flatten()) {
+            assert!((a - b).abs() <= 1e-12 * scale, "{a} V against {b} V");
+        }
+    }
+}
