@@ -216,10 +216,23 @@ fn time_to_distance(d: f64, v: f64, a: f64) -> f64 {
     }
 }
 
-/// Time until the braking-curve slack `K - 2 b S - v^2`, now `slack` (> 0), reaches 0
-/// with acceleration `a`: solves `a t^2 + 2 v t - slack / (a + b) = 0`.
+/// [`time_to_distance`], or infinity where `d` lies clearly beyond what the motion covers
+/// in `horizon_s` (with `a` >= 0 nothing is covered sooner: v·h + a·h²/2 short of `d` by
+/// more than rounding, so that the time itself would exceed the horizon): an event beyond
+/// the step needs no square root.
 #[inline]
-fn time_to_curve(slack: f64, v: f64, a: f64, b: f64) -> f64 {
+fn time_within(d: f64, v: f64, a: f64, horizon_s: f64) -> f64 {
+    if a >= 0.0 && horizon_s * (v + 0.5 * a * horizon_s) < d * (1.0 - 1e-9) {
+        return f64::INFINITY;
+    }
+    time_to_distance(d, v, a)
+}
+
+/// Time until the braking-curve slack `K - 2 b S - v^2`, now `slack` (> 0), reaches 0
+/// with acceleration `a`: solves `a t^2 + 2 v t - slack / (a + b) = 0` (infinity where
+/// that is clearly beyond `horizon_s`, as [`time_within`]).
+#[inline]
+fn time_to_curve(slack: f64, v: f64, a: f64, b: f64, horizon_s: f64) -> f64 {
     if slack <= 0.0 {
         return 0.0;
     }
@@ -227,7 +240,7 @@ fn time_to_curve(slack: f64, v: f64, a: f64, b: f64) -> f64 {
         return f64::INFINITY;
     }
     // The slack falls at 2 (a + b) per metre run: the same as covering slack / (2 (a + b)).
-    time_to_distance(slack / (2.0 * (a + b)), v, a)
+    time_within(slack / (2.0 * (a + b)), v, a, horizon_s)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -275,7 +288,9 @@ impl Phase {
                 best = (t, e);
             }
         };
-        take(time_to_distance(self.to_boundary_m, self.v, a), Event::Boundary);
+        // Events beyond the step are never taken (`best` starts at its end): the times of
+        // those clearly beyond it are not computed.
+        take(time_within(self.to_boundary_m, self.v, a, self.rem), Event::Boundary);
         if a < 0.0 {
             take(self.v / -a, Event::Zero);
         }
@@ -290,9 +305,9 @@ impl Phase {
                 take((self.v - self.lim_v) / -a, Event::Limit);
             }
         } else {
-            take(time_to_curve(self.slack, self.v, a, self.b), Event::Curve);
+            take(time_to_curve(self.slack, self.v, a, self.b, self.rem), Event::Curve);
             if let Some(cs) = self.coast_slack {
-                take(time_to_curve(self.slack - cs, self.v, a, self.b), Event::CoastZone);
+                take(time_to_curve(self.slack - cs, self.v, a, self.b, self.rem), Event::CoastZone);
             }
         }
         best
@@ -1209,5 +1224,36 @@ impl Fleet {
     /// Every run has finished.
     pub fn all_finished(&self) -> bool {
         self.runs.iter().all(Run::is_finished)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{time_to_distance, time_within};
+
+    #[test]
+    fn an_event_within_the_horizon_keeps_its_time_and_none_beyond_it_is_taken_sooner() {
+        // Distances, speeds and accelerations around where the shortcut decides: every
+        // time within the horizon is time_to_distance's own, every other one beyond it.
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut skipped = 0;
+        for k in 0..100_000 {
+            let (v, a, h) = (30.0 * next(), 2.0 * next() - 0.5, 2.0 * next());
+            let reach = h * (v + 0.5 * a * h);
+            // Near the reach of the horizon, on either side, and anywhere.
+            let d = [reach * (1.0 + 1e-9 * (next() - 0.5)), reach * (0.5 + next()), 100.0 * next()][k % 3];
+            let (exact, fast) = (time_to_distance(d, v, a), time_within(d, v, a, h));
+            if exact <= h {
+                assert_eq!(fast.to_bits(), exact.to_bits(), "d {d} v {v} a {a} h {h}");
+            } else {
+                assert!(fast > h, "d {d} v {v} a {a} h {h}: {fast} against {exact}");
+            }
+            skipped += (fast != exact) as u32;
+        }
+        assert!(skipped > 10_000, "the shortcut is taken ({skipped} times)");
     }
 }
