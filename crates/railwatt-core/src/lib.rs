@@ -21,6 +21,8 @@ pub mod running;
 pub mod scenario;
 pub mod storage;
 pub mod supply;
+#[cfg(test)]
+mod test_random;
 pub mod union_find;
 pub mod vehicle;
 

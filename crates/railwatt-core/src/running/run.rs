@@ -1236,10 +1236,7 @@ mod tests {
         // Distances, speeds and accelerations around where the shortcut decides: every
         // time within the horizon is time_to_distance's own, every other one beyond it.
         let mut seed = 11u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = || crate::test_random::uniform(&mut seed);
         let mut skipped = 0;
         for k in 0..100_000 {
             let (v, a, h) = (30.0 * next(), 2.0 * next() - 0.5, 2.0 * next());

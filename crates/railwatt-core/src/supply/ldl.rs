@@ -414,10 +414,7 @@ mod tests {
     #[test]
     fn the_elimination_order_is_a_permutation_filling_no_more_than_minimum_degree() {
         let mut seed = 12345u64;
-        let mut next = |m: u64| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 33) % m
-        };
+        let mut next = |m: u64| (crate::test_random::next_state(&mut seed) >> 33) % m;
         for _ in 0..50 {
             let n = 5 + next(40) as usize;
             let edges: Vec<(u32, u32)> = (0..2 * n).map(|_| (next(n as u64) as u32, next(n as u64) as u32)).collect();

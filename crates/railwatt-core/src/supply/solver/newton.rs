@@ -489,10 +489,7 @@ mod tests {
     #[test]
     fn the_lanes_give_the_plain_loops_maximum_and_sum_of_squares() {
         let mut seed = 7u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e3
-        };
+        let mut next = || (crate::test_random::uniform(&mut seed) - 0.5) * 1e3;
         for n in [0usize, 1, 3, 4, 5, 17, 64] {
             let parts: Vec<Vec<f64>> = (0..3).map(|k| (0..n + k).map(|_| next()).collect()).collect();
             let (mut mx, mut sq) = (0.0f64, 0.0f64);
