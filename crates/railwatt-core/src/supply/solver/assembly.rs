@@ -136,27 +136,15 @@ impl Workspace {
         let first = sp.first as usize;
         let last = first + sp.count as usize - 1;
         let ch = &mut self.chain;
-        let (mut rhs_a, mut carry_f) = ([0.0; 2], [0.0; 2]);
+        let mut rhs = ChainRhs::default();
         for n in first..=last {
-            let (gcr, grr) =
-                if n < last { (ch.gc[n + 1], ch.gr[n + 1]) } else { (sp.last_contact_s, sp.last_return_s) };
+            let (gcr, grr) = ch.segment_after(&sp, n);
             let e = &mut ch.elim[n];
-            let ft = [-ch.fc[n] + carry_f[0], -ch.fr[n] + carry_f[1]];
-            let w = e.w;
-            let om = [w[0] * ft[0] + w[1] * ft[1], w[1] * ft[0] + w[2] * ft[1]];
-            let c = e.c;
-            rhs_a[0] += c[0] * om[0] + c[2] * om[1];
-            rhs_a[1] += c[1] * om[0] + c[3] * om[1];
-            carry_f = [gcr * om[0], grr * om[1]];
-            e.ft = ft;
-            e.om = om;
+            e.ft = rhs.node_rhs(ch.fc[n], ch.fr[n]);
+            e.om = inverse_times(e.w, e.ft);
+            rhs.absorb(&e.c, e.om, gcr, grr);
         }
-        let [ca, ra, cb, rb] = net.spans[s].vars;
-        let dx = &mut self.fixed.dx;
-        add_at(dx, ca, rhs_a[0]);
-        add_at(dx, ra, rhs_a[1]);
-        add_at(dx, cb, carry_f[0]);
-        add_at(dx, rb, carry_f[1]);
+        rhs.add_to(&net.spans[s].vars, &mut self.fixed.dx);
     }
 
     /// The right-hand side −F and the stamps of links, substations and the groups at fixed
@@ -263,8 +251,7 @@ impl Workspace {
         let mut sweep = Sweep::new(ch.gc[first], ch.gr[first]);
         for n in first..=last {
             // Conductances of the segment to the next node (or to end B).
-            let (gcr, grr) =
-                if n < last { (ch.gc[n + 1], ch.gr[n + 1]) } else { (sp.last_contact_s, sp.last_return_s) };
+            let (gcr, grr) = ch.segment_after(&sp, n);
             let grp = &self.groups[n];
             let l = grp.conductance_s;
             let c = &sweep.carry;
@@ -273,7 +260,7 @@ impl Workspace {
             let hr = self.chain_shunt_s[n];
             let sm = [ch.gc[n] + gcr + l - c[0] + shift, -l - c[1], ch.gr[n] + grr + l - c[2] + hr + shift];
             self.chain_negative += block_negatives(grp, sm);
-            let ft = [-ch.fc[n] + sweep.carry_f[0], -ch.fr[n] + sweep.carry_f[1]];
+            let ft = sweep.rhs.node_rhs(ch.fc[n], ch.fr[n]);
             let (w, om) = node_inverse(grp, sm, ft, ch.zc[n] - ch.zr[n])?;
             ch.elim[n] = Elimination { s: sm, c: sweep.cmat, ft, w, om };
             sweep.absorb(w, om, gcr, grr);
@@ -334,8 +321,14 @@ fn node_inverse(grp: &Group, sm: [f64; 3], ft: [f64; 2], u: f64) -> Result<([f64
         }
         let id = 1.0 / det;
         let w = [sm[2] * id, -sm[1] * id, sm[0] * id];
-        Ok((w, [w[0] * ft[0] + w[1] * ft[1], w[1] * ft[0] + w[2] * ft[1]]))
+        Ok((w, inverse_times(w, ft)))
     }
+}
+
+/// ω = W f̃ for a symmetric 2×2 `w` ([a, b, d]).
+#[inline]
+fn inverse_times(w: [f64; 3], ft: [f64; 2]) -> [f64; 2] {
+    [w[0] * ft[0] + w[1] * ft[1], w[1] * ft[0] + w[2] * ft[1]]
 }
 
 /// Negative eigenvalues of a chain node's block `sm` (reduced to one unknown when the node
@@ -378,12 +371,12 @@ fn symmetric_negatives(a: &mut [f64], n: usize) -> Option<u32> {
 
 /// What the elimination of a span's chain carries from node to node.
 struct Sweep {
-    /// End A's block (symmetric [a, b, d]) and right-hand side after the nodes so far.
+    /// End A's block (symmetric [a, b, d]) after the nodes so far.
     ea: [f64; 3],
-    rhs_a: [f64; 2],
-    /// The next node's block and right-hand side corrections from the nodes so far.
+    /// The next node's block correction from the nodes so far.
     carry: [f64; 3],
-    carry_f: [f64; 2],
+    /// The right-hand sides.
+    rhs: ChainRhs,
     /// The next node's coupling to end A (row-major 2×2).
     cmat: [f64; 4],
 }
@@ -391,7 +384,7 @@ struct Sweep {
 impl Sweep {
     /// Before the first node, joined to end A by conductances `gc`, `gr` (S).
     fn new(gc: f64, gr: f64) -> Sweep {
-        Sweep { ea: [gc, 0.0, gr], rhs_a: [0.0, 0.0], carry: [0.0; 3], carry_f: [0.0; 2], cmat: [gc, 0.0, 0.0, gr] }
+        Sweep { ea: [gc, 0.0, gr], carry: [0.0; 3], rhs: ChainRhs::default(), cmat: [gc, 0.0, 0.0, gr] }
     }
 
     /// Eliminates a node with inverse `w` and increment `om`, joined to the next node by
@@ -409,10 +402,8 @@ impl Sweep {
         self.ea[0] -= cmat[0] * wc[0] + cmat[2] * wc[2];
         self.ea[1] -= cmat[0] * wc[1] + cmat[2] * wc[3];
         self.ea[2] -= cmat[1] * wc[1] + cmat[3] * wc[3];
-        self.rhs_a[0] += cmat[0] * om[0] + cmat[2] * om[1];
-        self.rhs_a[1] += cmat[1] * om[0] + cmat[3] * om[1];
+        self.rhs.absorb(&cmat, om, gcr, grr);
         self.carry = [gcr * gcr * w[0], gcr * grr * w[1], grr * grr * w[2]];
-        self.carry_f = [gcr * om[0], grr * om[1]];
         self.cmat = [gcr * wc[0], gcr * wc[1], grr * wc[2], grr * wc[3]];
     }
 
@@ -433,7 +424,38 @@ impl Sweep {
         factor.add(sl[7], -cmat[1]); // (rA, cB)
         factor.add(sl[8], -cmat[3]); // (rA, rB)
         factor.add(sl[9], kbb[1]); // (cB, rB)
-        let [ca, ra, cb, rb] = span.vars;
+        self.rhs.add_to(&span.vars, dx);
+    }
+}
+
+/// The right-hand sides a chain's elimination carries from node to node: end A's after
+/// the nodes so far, and the next node's correction. One for the Newton step's elimination
+/// (`Sweep`) and the chord step's sweep of its stored eliminations.
+#[derive(Default)]
+struct ChainRhs {
+    rhs_a: [f64; 2],
+    carry_f: [f64; 2],
+}
+
+impl ChainRhs {
+    /// A node's right-hand side f̃ from its mismatch (contact, return) and the carry.
+    #[inline]
+    fn node_rhs(&self, fc: f64, fr: f64) -> [f64; 2] {
+        [-fc + self.carry_f[0], -fr + self.carry_f[1]]
+    }
+
+    /// A node eliminated with increment `om`, coupled to end A by `c` (row-major 2×2) and
+    /// joined to the next node by `gcr`, `grr` (S): rhs_a += Cᵀ ω, and the next carry.
+    #[inline]
+    fn absorb(&mut self, c: &[f64; 4], om: [f64; 2], gcr: f64, grr: f64) {
+        self.rhs_a[0] += c[0] * om[0] + c[2] * om[1];
+        self.rhs_a[1] += c[1] * om[0] + c[3] * om[1];
+        self.carry_f = [gcr * om[0], grr * om[1]];
+    }
+
+    /// Adds them to the span's ends (`vars`: cA, rA, cB, rB) in `dx`.
+    fn add_to(&self, vars: &[u32; 4], dx: &mut [f64]) {
+        let [ca, ra, cb, rb] = *vars;
         add_at(dx, ca, self.rhs_a[0]);
         add_at(dx, ra, self.rhs_a[1]);
         add_at(dx, cb, self.carry_f[0]);

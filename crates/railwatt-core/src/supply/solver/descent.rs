@@ -77,6 +77,21 @@ impl Workspace {
         result
     }
 
+    /// Largest conductance of this step's system (S): the fixed one's and the segments';
+    /// the scale of the shift.
+    fn largest_conductance(&self, net: &Network) -> f64 {
+        let mut g_max = net.max_conductance_s;
+        for n in 0..self.n_chain {
+            g_max = g_max.max(self.chain.gc[n]).max(self.chain.gr[n]);
+        }
+        for sp in &self.spans {
+            if sp.count > 0 {
+                g_max = g_max.max(sp.last_contact_s).max(sp.last_return_s);
+            }
+        }
+        g_max
+    }
+
     /// A Newton step on the Jacobian shifted by at least `shift` (S) so that it is positive
     /// definite; returns the shift used.
     fn positive_definite_step(&mut self, net: &Network, factor: &mut LdlFactor, mut shift: f64) -> Result<f64, Stop> {

@@ -89,7 +89,8 @@ impl Workspace {
         let (v, zr) = (&self.fixed.v, &self.chain.zr);
         let mut shunt_w = 0.0;
         for (&i, &g) in self.earth_unknowns.iter().zip(&self.earth_shunt_s) {
-            shunt_w += g * pot(v, i) * pot(v, i);
+            let p = pot(v, i);
+            shunt_w += g * p * p;
         }
         for (z, g) in zr.iter().zip(&self.chain_shunt_s) {
             shunt_w += g * z * z;

@@ -205,20 +205,6 @@ impl Workspace {
         self.floor_bound_s = sum_s * (1.0 + 1e-9);
     }
 
-    /// Largest conductance of this step's system (S): the fixed one's and the segments'.
-    pub(super) fn largest_conductance(&self, net: &Network) -> f64 {
-        let mut g_max = net.max_conductance_s;
-        for n in 0..self.n_chain {
-            g_max = g_max.max(self.chain.gc[n]).max(self.chain.gr[n]);
-        }
-        for sp in &self.spans {
-            if sp.count > 0 {
-                g_max = g_max.max(sp.last_contact_s).max(sp.last_return_s);
-            }
-        }
-        g_max
-    }
-
     /// Group `g`'s clamp sets: the upper clamps with the lowest voltage and the holds with
     /// the highest; the previous step's state of a member is the first guess.
     fn init_limits(&mut self, net: &Network, g: usize, loads: &[TrainLoad]) {

@@ -156,6 +156,19 @@ pub(super) struct Chain {
     pub(super) elim: Vec<Elimination>,
 }
 
+impl Chain {
+    /// The contact and return conductances (S) from chain node `n` of span `sp` to the
+    /// next node, or to the span's end B after its last.
+    #[inline]
+    pub(super) fn segment_after(&self, sp: &SpanNodes, n: usize) -> (f64, f64) {
+        if n + 1 < (sp.first + sp.count) as usize {
+            (self.gc[n + 1], self.gr[n + 1])
+        } else {
+            (sp.last_contact_s, sp.last_return_s)
+        }
+    }
+}
+
 /// Voltage constraints at fixed points, solved through a small Schur complement.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Border {
