@@ -565,10 +565,15 @@ impl Pattern {
                 }
             }
         }
-        // Order (minimum degree, interleaved), renumber, factor symbolically.
+        // Order (minimum degree, interleaved), renumber, factor symbolically; a point's
+        // contact and return, where both are unknowns, go in one block.
         let n = unknowns.no_load_v.len();
-        let (ldl, new_of) = ordered_pattern(n, &edges);
-        let mut no_load_potential_v = vec![0.0; n];
+        let pairs: Vec<(u32, u32)> = (0..layout.len())
+            .map(|i| (unknowns.of_raw[raw_contact(i)], unknowns.of_raw[raw_return(i)]))
+            .filter(|&(c, r)| c != NONE && r != NONE)
+            .collect();
+        let (ldl, new_of) = ordered_pattern(n, &edges, &pairs);
+        let mut no_load_potential_v = vec![0.0; ldl.len()];
         for (old, &x) in unknowns.no_load_v.iter().enumerate() {
             no_load_potential_v[new_of[old] as usize] = x;
         }

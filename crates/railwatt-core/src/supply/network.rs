@@ -208,7 +208,7 @@ impl Network {
 
     /// Unknowns in the condensed fixed system and strictly lower entries of its factor.
     pub fn fixed_system_size(&self) -> (usize, usize) {
-        (self.pattern.len(), self.pattern.nnz())
+        (self.pattern.unknowns(), self.pattern.nnz())
     }
 
     /// Whether a vehicle on this conductor can be fed (its contact and its return reach an
