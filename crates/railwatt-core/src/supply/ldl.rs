@@ -85,8 +85,9 @@ pub(crate) struct LdlFactor {
     lower: usize,
     /// D⁻¹ per block after `factor`: `[i00, i10, i11]`.
     d_inv: Vec<[f64; 3]>,
-    /// The diagonal of a pad (`None` without one).
-    pad_at: Option<usize>,
+    /// What every assembly starts from (`clear`): zeros and the pad's 1, then the stamps
+    /// kept by `keep_as_base`.
+    base: Vec<f64>,
     /// Negative pivots of the last successful `factor`: the matrix's negative eigenvalues
     /// (Sylvester's law of inertia), 0 when it is positive definite.
     negative: u32,
@@ -355,14 +356,11 @@ impl LdlFactor {
     /// Zero values for `pattern`.
     pub(crate) fn new(pattern: &LdlPattern) -> LdlFactor {
         let lower = BLOCK * pattern.blocks();
-        let pad_at = (pattern.pad != u32::MAX).then(|| pattern.slot(pattern.pad, pattern.pad).at as usize);
-        LdlFactor {
-            entries: vec![0.0; 1 + lower + BLOCK * pattern.nb],
-            lower,
-            d_inv: vec![[0.0; 3]; pattern.nb],
-            pad_at,
-            negative: 0,
+        let mut base = vec![0.0; 1 + lower + BLOCK * pattern.nb];
+        if pattern.pad != u32::MAX {
+            base[pattern.slot(pattern.pad, pattern.pad).at as usize] = 1.0;
         }
+        LdlFactor { entries: base.clone(), lower, d_inv: vec![[0.0; 3]; pattern.nb], base, negative: 0 }
     }
 
     /// Number of negative pivots (eigenvalues) of the matrix last factored.
@@ -370,12 +368,16 @@ impl LdlFactor {
         self.negative
     }
 
-    /// Clears values before assembly (the pad's diagonal is 1).
+    /// Sets the values to the base before an assembly: zeros (the pad's diagonal 1), or
+    /// what `keep_as_base` kept.
     pub(crate) fn clear(&mut self) {
-        self.entries.fill(0.0);
-        if let Some(at) = self.pad_at {
-            self.entries[at] = 1.0;
-        }
+        self.entries.copy_from_slice(&self.base);
+    }
+
+    /// Keeps the values stamped so far as the base every `clear` starts from: the stamps
+    /// that are the same at every step.
+    pub(crate) fn keep_as_base(&mut self) {
+        self.base.copy_from_slice(&self.entries);
     }
 
     /// Adds `v` to the entry at `s` (the lower entry for an off-diagonal pair).

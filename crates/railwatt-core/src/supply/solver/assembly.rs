@@ -25,6 +25,35 @@ fn stamp_point(net: &Network, factor: &mut LdlFactor, fp: usize, g: f64) {
     factor.add(p.pair, -g);
 }
 
+/// Adds `sign` times span `s`'s plain conductances (contact and return, no loads).
+fn stamp_plain_span(net: &Network, factor: &mut LdlFactor, s: usize, sign: f64) {
+    let span = &net.spans[s];
+    let (sl, gc, gr) = (&span.slots, sign * span.contact_s, sign * span.return_s);
+    factor.add(sl[0], gc);
+    factor.add(sl[2], gc);
+    factor.add(sl[5], -gc);
+    factor.add(sl[1], gr);
+    factor.add(sl[3], gr);
+    factor.add(sl[8], -gr);
+}
+
+/// A factor for `net` whose base holds what every step's Jacobian has: the links and every
+/// span's plain conductances. An assembly then stamps only what changes.
+pub(super) fn factor_with_base(net: &Network) -> LdlFactor {
+    let mut factor = LdlFactor::new(&net.pattern);
+    factor.clear();
+    for b in &net.branches {
+        factor.add(b.da, b.conductance_s);
+        factor.add(b.db, b.conductance_s);
+        factor.add(b.pair, -b.conductance_s);
+    }
+    for s in 0..net.spans.len() {
+        stamp_plain_span(net, &mut factor, s, 1.0);
+    }
+    factor.keep_as_base();
+    factor
+}
+
 impl Workspace {
     /// Assembles and solves the Newton system; the increments go to `fixed.dx`,
     /// `chain.dzc`/`dzr` and the groups' `lambda_new`.
@@ -42,17 +71,14 @@ impl Workspace {
         if net.earthed {
             self.stamp_earth(net, factor);
         }
+        // A span without loads is in the base as it is; one with a chain trades its plain
+        // conductances for the chain's condensed block.
         for s in 0..net.spans.len() {
             if self.spans[s].count == 0 {
-                let span = &net.spans[s];
-                let (sl, gc, gr) = (&span.slots, span.contact_s, span.return_s);
-                factor.add(sl[0], gc);
-                factor.add(sl[2], gc);
-                factor.add(sl[5], -gc);
-                factor.add(sl[1], gr);
-                factor.add(sl[3], gr);
-                factor.add(sl[8], -gr);
-            } else if matches!(net.spans[s].ideal, Ideal::Contact | Ideal::Return) {
+                continue;
+            }
+            stamp_plain_span(net, factor, s, -1.0);
+            if matches!(net.spans[s].ideal, Ideal::Contact | Ideal::Return) {
                 self.eliminate_one_side(net, factor, s)?;
             } else {
                 self.eliminate_chain(net, factor, s)?;
@@ -147,16 +173,11 @@ impl Workspace {
         rhs.add_to(&net.spans[s].vars, &mut self.fixed.dx);
     }
 
-    /// The right-hand side −F and the stamps of links, substations and the groups at fixed
-    /// points (with the augmentation of their constraints).
+    /// The right-hand side −F and the stamps of substations and the groups at fixed points
+    /// (with the augmentation of their constraints); the links are in the base.
     fn assemble_fixed(&mut self, net: &Network, factor: &mut LdlFactor) {
         for (d, f) in self.fixed.dx.iter_mut().zip(&self.fixed.f) {
             *d = -f;
-        }
-        for b in &net.branches {
-            factor.add(b.da, b.conductance_s);
-            factor.add(b.db, b.conductance_s);
-            factor.add(b.pair, -b.conductance_s);
         }
         for s in 0..net.substations.len() {
             if net.feeds[s].active {
@@ -501,7 +522,6 @@ fn dense_solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::super::super::ldl::LdlFactor;
     use super::super::super::{Conductor, Network, Position, Substation, TrainLoad};
     use super::super::workspace::Workspace;
 
@@ -517,7 +537,7 @@ mod tests {
         let net = Network::new(&[line], &[], &[feed(0.0), feed(3000.0), feed(6000.0)]).unwrap();
         let at = |x: f64, p: f64| TrainLoad::new(Position::new(0, x), p);
         let loads = [at(700.0, 1.2e6), at(2100.0, -0.6e6), at(3600.0, 0.8e6), at(4400.0, 1.5e6), at(5300.0, -0.5e6)];
-        let (mut work, mut factor) = (Workspace::new(&net), LdlFactor::new(&net.pattern));
+        let (mut work, mut factor) = (Workspace::new(&net), super::factor_with_base(&net));
         work.start_cold(&net, &loads);
         work.mu = 1.0;
         work.evaluate(&net, &loads);

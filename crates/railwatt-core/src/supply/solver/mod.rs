@@ -61,7 +61,7 @@ impl Solver {
     pub(crate) fn new(net: &Network) -> Solver {
         Solver {
             work: Workspace::new(net),
-            factor: LdlFactor::new(&net.pattern),
+            factor: assembly::factor_with_base(net),
             solution: Solution {
                 substations: vec![Default::default(); net.substations.len()],
                 conductor_stray_a: vec![0.0; net.conductors.len()],
