@@ -1,9 +1,10 @@
 //! Trailing windows over every step: a quantity's last values in one ring (as long as its
 //! longest window), and per window the running sums of the values and of their squares.
 //! A window of n steps is full once n steps have been seen; its mean is the sum over n.
-//! The sums are recomputed from the ring once per n steps, so that adding and
-//! subtracting never accumulates rounding (amortised O(1) per step). Sized once, no
-//! allocation per step.
+//! The sums are recomputed once per n steps, so that adding and subtracting never
+//! accumulates rounding (amortised O(1) per step): where the windows' lengths have a common
+//! block of steps, from the sums of the blocks (each block summed once, from rows still in
+//! the cache), else from the ring's rows. Sized once, no allocation per step.
 
 /// `width` quantities stepped together (every substation's rectifier current, inverter
 /// current and power; every conductor's current), with the windows of `lengths` steps.
@@ -20,6 +21,12 @@ pub struct Trailing {
     seen: u64,
     /// `width` zeros: the row leaving a window that is not yet full.
     zeros: Vec<f64>,
+    /// Steps per block (the lengths' greatest common divisor; 0: no blocks), and a ring of
+    /// the last blocks' sums (`2 width` each: the sums, then the sums of squares), the next
+    /// one to be written at `block_head`.
+    block: usize,
+    block_sums: Vec<f64>,
+    block_head: usize,
     pub windows: Vec<WindowSums>,
     /// Over every step of the run.
     pub total: Vec<f64>,
@@ -103,6 +110,9 @@ impl Trailing {
             max_sum_sq_at_s: zeros.clone(),
             since_exact: 0,
         };
+        let block = lengths.iter().fold(0, |g, &n| gcd(g, n.max(1)));
+        // Blocks pay where they are long enough to spare reading their rows again.
+        let block = if block >= MIN_BLOCK_STEPS && cap > block { block } else { 0 };
         Trailing {
             width,
             ring: vec![0.0; cap * width],
@@ -110,6 +120,9 @@ impl Trailing {
             head: 0,
             seen: 0,
             zeros: zeros.clone(),
+            block,
+            block_sums: vec![0.0; cap.checked_div(block).unwrap_or(0) * 2 * width],
+            block_head: 0,
             windows: lengths.iter().map(|&n| window(n)).collect(),
             total: zeros.clone(),
             total_sq: zeros,
@@ -159,6 +172,9 @@ impl Trailing {
             self.head = 0;
         }
         self.seen += 1;
+        if self.block > 0 && self.seen % self.block as u64 == 0 {
+            self.close_block();
+        }
         if stale {
             for k in 0..self.windows.len() {
                 if self.windows[k].since_exact >= self.windows[k].steps {
@@ -172,24 +188,73 @@ impl Trailing {
         }
     }
 
-    /// Window k's sums exactly from the ring: the last n rows, in at most two runs.
+    /// The block just completed: the sums of its rows, oldest first, into the blocks' ring.
+    fn close_block(&mut self) {
+        let w = self.width;
+        let at = self.block_head * 2 * w;
+        let (older, newer) = last_rows(&self.ring, w, self.head, self.block);
+        let (sum, sum_sq) = self.block_sums[at..at + 2 * w].split_at_mut(w);
+        sum.fill(0.0);
+        sum_sq.fill(0.0);
+        for row in older.chunks_exact(w).chain(newer.chunks_exact(w)) {
+            for ((s, q), &v) in sum.iter_mut().zip(sum_sq.iter_mut()).zip(row) {
+                *s += v;
+                *q += v * v;
+            }
+        }
+        self.block_head = (self.block_head + 1) % (self.cap / self.block);
+    }
+
+    /// Window k's sums exactly: of the blocks it spans where there are blocks (its
+    /// recomputations fall on their ends: every length is a whole number of blocks), else of
+    /// its rows.
     fn recompute(&mut self, k: usize) {
         let w = self.width;
         let n = (self.windows[k].steps as u64).min(self.seen) as usize;
-        let (before, wrapped) = if n <= self.head {
-            (&self.ring[(self.head - n) * w..self.head * w], &self.ring[..0])
-        } else {
-            (&self.ring[..self.head * w], &self.ring[(self.cap - (n - self.head)) * w..])
-        };
         let win = &mut self.windows[k];
-        win.sum.iter_mut().for_each(|s| *s = 0.0);
-        win.sum_sq.iter_mut().for_each(|s| *s = 0.0);
-        for row in wrapped.chunks_exact(w).chain(before.chunks_exact(w)) {
+        win.sum.fill(0.0);
+        win.sum_sq.fill(0.0);
+        if self.block > 0 && n % self.block == 0 {
+            let (count, m) = (self.cap / self.block, n / self.block);
+            for j in 0..m {
+                let at = (self.block_head + count - m + j) % count * 2 * w;
+                let (sums, squares) = self.block_sums[at..at + 2 * w].split_at(w);
+                for ((s, q), (&v, &v2)) in win.sum.iter_mut().zip(&mut win.sum_sq).zip(sums.iter().zip(squares)) {
+                    *s += v;
+                    *q += v2;
+                }
+            }
+            return;
+        }
+        let (older, newer) = last_rows(&self.ring, w, self.head, n);
+        for row in older.chunks_exact(w).chain(newer.chunks_exact(w)) {
             for ((s, q), &v) in win.sum.iter_mut().zip(&mut win.sum_sq).zip(row) {
                 *s += v;
                 *q += v * v;
             }
         }
+    }
+}
+
+/// The last `n` rows (of `w` values) of a ring whose next row is `head`, oldest first, in
+/// at most two runs.
+fn last_rows(ring: &[f64], w: usize, head: usize, n: usize) -> (&[f64], &[f64]) {
+    if n <= head {
+        (&ring[(head - n) * w..head * w], &ring[..0])
+    } else {
+        (&ring[ring.len() - (n - head) * w..], &ring[..head * w])
+    }
+}
+
+/// Fewest steps in a block worth its sums.
+const MIN_BLOCK_STEPS: usize = 8;
+
+/// Greatest common divisor (`gcd(0, n) = n`).
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
     }
 }
 
@@ -294,6 +359,26 @@ mod tests {
         }
         for (j, w) in t.windows.iter().enumerate() {
             assert!((w.mean(w.max_sum[0]) - highest[j]).abs() < 1e-9 * (1.0 + highest[j].abs()));
+        }
+    }
+
+    #[test]
+    fn windows_recomputed_from_blocks_match_a_direct_sum_at_every_step() {
+        // Lengths with a common block of 20 steps: the sums are recomputed from the blocks'.
+        let xs: Vec<f64> = (0..7000).map(|k| ((k * 7919) % 1013) as f64 * 1.37 - 300.0).collect();
+        let lengths = [20, 60, 1000, 2400];
+        let mut t = Trailing::new(1, &lengths);
+        assert_eq!(t.block, 20);
+        for (k, &x) in xs.iter().enumerate() {
+            t.push(&[x], k as f64);
+            for (j, &n) in lengths.iter().enumerate() {
+                if t.full(j) {
+                    let w = &t.windows[j];
+                    let (mean, rms) = direct(&xs[..=k], n);
+                    assert!((w.mean(w.sum[0]) - mean).abs() < 1e-9 * (1.0 + mean.abs()), "step {k}, {n} steps");
+                    assert!((w.rms(w.sum_sq[0]) - rms).abs() < 1e-9 * (1.0 + rms));
+                }
+            }
         }
     }
 
