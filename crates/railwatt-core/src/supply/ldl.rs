@@ -597,14 +597,7 @@ mod tests {
             ldl.clear();
             for &(a, b) in &edges {
                 let g = 1.0 + next(100) as f64 / 10.0;
-                let (na, nb) = (new_of[a as usize], new_of[b as usize]);
-                ldl.add(pattern.slot(na, na), g);
-                ldl.add(pattern.slot(nb, nb), g);
-                ldl.add(pattern.pair_slot(na, nb), -g);
-                dense[a as usize][a as usize] += g;
-                dense[b as usize][b as usize] += g;
-                dense[a as usize][b as usize] -= g;
-                dense[b as usize][a as usize] -= g;
+                stamp_edge(&mut ldl, &pattern, &new_of, &mut dense, (a, b), g);
             }
             // Mostly positive; in every other case, some negative load terms of up to
             // several times a node's conductances.
@@ -642,6 +635,27 @@ mod tests {
         assert!(indefinite >= 30, "only {indefinite} indefinite cases");
     }
 
+    /// A conductance `g` between unknowns a and b, into the factor (numbered by `new_of`)
+    /// and into the dense matrix (numbered as given).
+    fn stamp_edge(
+        ldl: &mut LdlFactor,
+        p: &LdlPattern,
+        new_of: &[u32],
+        dense: &mut [Vec<f64>],
+        (a, b): (u32, u32),
+        g: f64,
+    ) {
+        let (na, nb) = (new_of[a as usize], new_of[b as usize]);
+        ldl.add(p.slot(na, na), g);
+        ldl.add(p.slot(nb, nb), g);
+        ldl.add(p.pair_slot(na, nb), -g);
+        let (a, b) = (a as usize, b as usize);
+        dense[a][a] += g;
+        dense[b][b] += g;
+        dense[a][b] -= g;
+        dense[b][a] -= g;
+    }
+
     /// Negative pivots of dense LDLᵀ in the natural order (`None` where one vanishes).
     fn dense_pivot_signs(a: &[Vec<f64>]) -> Option<u32> {
         let n = a.len();
@@ -673,15 +687,7 @@ mod tests {
         let mut dense = vec![vec![0.0; n]; n];
         ldl.clear();
         for (e, &(a, b)) in edges.iter().enumerate() {
-            let g = 1.0 + e as f64;
-            let (na, nb) = (inv[a as usize], inv[b as usize]);
-            ldl.add(pattern.slot(na, na), g);
-            ldl.add(pattern.slot(nb, nb), g);
-            ldl.add(pattern.pair_slot(na, nb), -g);
-            dense[a as usize][a as usize] += g;
-            dense[b as usize][b as usize] += g;
-            dense[a as usize][b as usize] -= g;
-            dense[b as usize][a as usize] -= g;
+            stamp_edge(&mut ldl, &pattern, &inv, &mut dense, (a, b), 1.0 + e as f64);
         }
         for i in 0..n {
             ldl.add(pattern.slot(inv[i], inv[i]), 0.5);
