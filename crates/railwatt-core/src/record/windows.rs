@@ -196,12 +196,7 @@ impl Trailing {
         let (sum, sum_sq) = self.block_sums[at..at + 2 * w].split_at_mut(w);
         sum.fill(0.0);
         sum_sq.fill(0.0);
-        for row in older.chunks_exact(w).chain(newer.chunks_exact(w)) {
-            for ((s, q), &v) in sum.iter_mut().zip(sum_sq.iter_mut()).zip(row) {
-                *s += v;
-                *q += v * v;
-            }
-        }
+        add_rows(sum, sum_sq, older, newer);
         self.block_head = (self.block_head + 1) % (self.cap / self.block);
     }
 
@@ -227,11 +222,18 @@ impl Trailing {
             return;
         }
         let (older, newer) = last_rows(&self.ring, w, self.head, n);
-        for row in older.chunks_exact(w).chain(newer.chunks_exact(w)) {
-            for ((s, q), &v) in win.sum.iter_mut().zip(&mut win.sum_sq).zip(row) {
-                *s += v;
-                *q += v * v;
-            }
+        add_rows(&mut win.sum, &mut win.sum_sq, older, newer);
+    }
+}
+
+/// Adds the rows of `older`, then of `newer` (each a whole number of rows as long as
+/// `sum`), to the sums and the sums of squares.
+fn add_rows(sum: &mut [f64], sum_sq: &mut [f64], older: &[f64], newer: &[f64]) {
+    let w = sum.len();
+    for row in older.chunks_exact(w).chain(newer.chunks_exact(w)) {
+        for ((s, q), &v) in sum.iter_mut().zip(sum_sq.iter_mut()).zip(row) {
+            *s += v;
+            *q += v * v;
         }
     }
 }
@@ -258,8 +260,7 @@ fn gcd(a: usize, b: usize) -> usize {
     }
 }
 
-/// `s` as the highest `m`, reached at `t_s`, where it is higher. Selects rather than
-/// branches, so that the loops vectorise.
+/// `s` as the highest `m`, reached at `t_s`, where it is higher (a NaN is never higher).
 #[inline]
 fn offer(m: &mut f64, at: &mut f64, s: f64, t_s: f64) {
     let higher = s > *m;

@@ -124,6 +124,7 @@ fn network(conductors: &[Conductor], links: &[Link], substations: &[Substation],
         pattern: pattern.ldl,
         voltage_scale_v,
         max_conductance_s,
+        incident_sum_s: incident_s.iter().sum(),
         incident_s,
     }
 }

@@ -58,8 +58,10 @@ pub struct Network {
     pub(super) voltage_scale_v: f64,
     /// Largest conductance of the fixed system (S): spans, links, substations.
     pub(super) max_conductance_s: f64,
-    /// Per unknown: the conductances that meet at it (S), for the rounding of its mismatch.
+    /// Per unknown: the conductances that meet at it (S), for the rounding of its mismatch,
+    /// and their sum.
     pub(super) incident_s: Vec<f64>,
+    pub(super) incident_sum_s: f64,
 }
 
 /// A fixed point and its place in the condensed system.

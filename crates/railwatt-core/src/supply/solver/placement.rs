@@ -15,6 +15,7 @@ impl Workspace {
         let m = loads.len();
         if self.loads.len() != m {
             self.loads.resize(m, LoadMemo::default());
+            self.load_point_after.resize(m, 0);
         }
         self.load_group.clear();
         self.load_group.resize(m, NO_GROUP);
@@ -54,8 +55,8 @@ impl Workspace {
             }
             let pts = &net.points[net.points_of(k)];
             let x = t.at.offset_m.clamp(0.0, net.conductors[k].length_m);
-            let j = point_after(pts, x, self.loads[i as usize].point_after);
-            self.loads[i as usize].point_after = j as u32;
+            let j = point_after(pts, x, self.load_point_after[i as usize]);
+            self.load_point_after[i as usize] = j as u32;
             let span = net.conductor_spans[k] + (j - 1).min(pts.len() - 2) as u32;
             // Within the merge distance of a fixed point, or on a span ideal on both sides:
             // at the fixed point's node.
@@ -143,7 +144,7 @@ impl Workspace {
     /// (`floor_s`) is larger.
     fn first_guess_in_spans(&mut self, net: &Network) {
         self.one_sided_chain = false;
-        let mut sum_s = self.fixed_conductance_sum_s;
+        let mut sum_s = net.incident_sum_s;
         for (s, span) in net.spans.iter().enumerate() {
             let cnt = self.spans[s].count as usize;
             if cnt == 0 {

@@ -43,9 +43,7 @@ impl Workspace {
                 (pot(&self.fixed.v, p.contact), pot(&self.fixed.v, p.ret))
             };
             sol.trains[i].rail_potential_v = return_v;
-            let point_after = self.loads[i].point_after;
-            self.loads[i] =
-                LoadMemo { contact_v, return_v, warm: true, state: grp.state, level_v: grp.clamp_v, point_after };
+            self.loads[i] = LoadMemo { contact_v, return_v, warm: true, state: grp.state, level_v: grp.clamp_v };
         }
         self.fill_substations(net, sol);
         sol.conductor_loss_w = self.conductor_loss(net);

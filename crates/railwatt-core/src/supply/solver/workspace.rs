@@ -72,8 +72,6 @@ pub(super) struct LoadMemo {
     pub(super) state: Limit,
     /// Its group's clamp level then (V).
     pub(super) level_v: f64,
-    /// The first point of its conductor beyond it then (`placement::point_after`).
-    pub(super) point_after: u32,
 }
 
 /// A span's chain nodes this step and the conductances of its last segment.
@@ -201,6 +199,9 @@ pub(super) struct Workspace {
     /// Per load: memo of the last solved step, and its group this step (`NONE`: unsupplied).
     pub(super) loads: Vec<LoadMemo>,
     pub(super) load_group: Vec<u32>,
+    /// Per load: the first point of its conductor beyond it at its last placement
+    /// (`placement::point_after`'s hint).
+    pub(super) load_point_after: Vec<u32>,
     /// Loads to place, as (node key, offset, load), sorted.
     pub(super) sort_buf: Vec<(u32, f64, u32)>,
     /// The loads in the order they are placed (the last step's sorted order first), and
@@ -237,10 +238,8 @@ pub(super) struct Workspace {
     /// Largest element current of the present state (A), at least 1: the scale of the
     /// relative tolerance.
     pub(super) i_scale: f64,
-    /// An upper bound of every node's `floor_s` this step (S), and the fixed network's
-    /// part of it.
+    /// An upper bound of every node's `floor_s` this step (S).
     pub(super) floor_bound_s: f64,
-    pub(super) fixed_conductance_sum_s: f64,
     /// Per fixed unknown, the conductances meeting at it this step (S): its rounding floor.
     pub(super) floor_s: Vec<f64>,
     /// Largest increment of the last Newton step (V).
@@ -280,7 +279,6 @@ impl Workspace {
             earth_slots: earth_unknowns.iter().map(|&i| net.pattern.slot(i, i)).collect(),
             earth_unknowns,
             span_earth_ends,
-            fixed_conductance_sum_s: net.incident_s.iter().sum(),
             mu: 1.0,
             fixed: Fixed {
                 v: vec![0.0; nvar],
