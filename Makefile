@@ -3,14 +3,15 @@
 #   make test   - set up everything, run cargo tests and pytest
 #   make lint   - formatting, clippy, ruff, mypy and the stub test of railwatt._core
 #   make wheel  - one abi3 manylinux wheel into dist/, checked in a fresh virtual environment
-#   make bench  - generate the benchmark inputs and run every benchmark (release; not in test)
+#   make bench  - generate the benchmark inputs and run every benchmark (profile-guided release; not in test)
+#   make build-pgo - the profile-guided release build of the extension (benches/pgo.sh)
 SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 PYTHON ?= python3
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: setup system-deps build demo lint wheel test test-rust test-python test-fuzz bench clean
+.PHONY: setup system-deps build build-pgo demo lint wheel test test-rust test-python test-fuzz bench clean
 
 # System packages the tests need: ngspice (independent circuit solver), chromium (report tests).
 system-deps:
@@ -44,6 +45,13 @@ $(VENV)/.lint-installed: $(VENV)/.installed Makefile
 
 build: setup
 	$(VENV)/bin/maturin develop --release --quiet
+
+# The release build the benchmarks measure: guided by a profile of the shipped examples
+# (benches/pgo.sh says how); its RUSTFLAGS and target directory serve the benchmarks' builds.
+PGO_DIR := target/pgo
+PGO_RUSTFLAGS = $(shell cat $(PGO_DIR)/rustflags)
+build-pgo: setup
+	benches/pgo.sh
 
 demo: build
 	$(VENV)/bin/railwatt inspect examples/paper-lightrail/lightrail.railml
@@ -96,7 +104,8 @@ test: system-deps build test-rust test-python test-fuzz
 
 # Benchmarks (docs/performance.md): inputs generated into benches/generated/ (git-ignored).
 BENCH_GEN := benches/generated
-BENCH_RUN := cargo run --release --quiet -p railwatt-core --example
+BENCH_CARGO = RUSTFLAGS="$(PGO_RUSTFLAGS)" cargo
+BENCH_RUN = $(BENCH_CARGO) run --release --quiet --target-dir $(PGO_DIR)/use -p railwatt-core --example
 
 $(BENCH_GEN)/railml2-big.railml: benches/gen_railml2.py
 	$(PYTHON) benches/gen_railml2.py --tracks 10000 --out $@
@@ -127,8 +136,8 @@ $(BENCH_GEN)/double-track-fmu/scenario.toml: benches/gen_double_track.py example
 	cp examples/fmu-vehicle/tram_powertrain.fmu $(BENCH_GEN)/double-track-fmu/
 	$(PYTHON) benches/gen_double_track.py --out-dir $(BENCH_GEN)/double-track-fmu --fmu tram_powertrain.fmu
 
-bench: build $(BENCH_GEN)/railml2-big.railml $(BENCH_GEN)/double-track/scenario.toml $(BENCH_GEN)/double-track-2h/scenario.toml $(BENCH_GEN)/double-track-fmu/scenario.toml $(BENCH_LINES)
-	cargo build --release --quiet -p railwatt-core --examples
+bench: build-pgo $(BENCH_GEN)/railml2-big.railml $(BENCH_GEN)/double-track/scenario.toml $(BENCH_GEN)/double-track-2h/scenario.toml $(BENCH_GEN)/double-track-fmu/scenario.toml $(BENCH_LINES)
+	$(BENCH_CARGO) build --release --quiet --target-dir $(PGO_DIR)/use -p railwatt-core --examples
 	@echo "== 1. railML 2.x read: 10,000 tracks, ~50 MB (goal < 2 s, peak < 10x file size)"
 	$(BENCH_RUN) bench_read -- $(BENCH_GEN)/railml2-big.railml
 	@echo "== 2. running: one dynamic vehicle, 100 km, 50 stops, dt = 1 s (goal <= 0.3 us per vehicle-step)"
