@@ -280,7 +280,7 @@ impl Workspace {
         if self.one_sided_chain {
             self.fold_ideal_sides(net);
         }
-        largest_and_squares([&self.fixed.f, &self.chain.fc, &self.chain.fr])
+        largest_and_squares::<true>([&self.fixed.f, &self.chain.fc, &self.chain.fr])
     }
 
     /// Mismatch of a span with no loads: one conductance each for its contact and return.
@@ -431,7 +431,7 @@ impl Workspace {
                 theta = theta.min(0.8 * u / -du);
             }
         }
-        let (largest, _) = largest_and_squares([&self.fixed.dx, &self.chain.dzc, &self.chain.dzr]);
+        let (largest, _) = largest_and_squares::<false>([&self.fixed.dx, &self.chain.dzc, &self.chain.dzr]);
         self.max_dv = max_dv.max(largest);
         theta
     }
@@ -455,11 +455,11 @@ impl Workspace {
     }
 }
 
-/// The largest |v| over `parts` (a NaN passed over, as `f64::max`) and the sum of their
-/// squares. In four partial maxima and sums, one per lane of four values: a single running
-/// sum waits on each addition before the next, four overlap (a plain loop per array; a
-/// chained iterator is several times slower here).
-fn largest_and_squares(parts: [&[f64]; 3]) -> (f64, f64) {
+/// The largest |v| over `parts` (a NaN passed over, as `f64::max`) and, with `SQUARES`, the
+/// sum of their squares (else 0). In four partial maxima and sums, one per lane of four
+/// values: a single running sum waits on each addition before the next, four overlap (a
+/// plain loop per array; a chained iterator is several times slower here).
+fn largest_and_squares<const SQUARES: bool>(parts: [&[f64]; 3]) -> (f64, f64) {
     let (mut mx, mut sq) = ([0.0f64; 4], [0.0f64; 4]);
     for part in parts {
         let chunks = part.chunks_exact(4);
@@ -469,13 +469,17 @@ fn largest_and_squares(parts: [&[f64]; 3]) -> (f64, f64) {
                 // Without `f64::max`'s branches.
                 let a = c[k].abs();
                 mx[k] = if a > mx[k] { a } else { mx[k] };
-                sq[k] += c[k] * c[k];
+                if SQUARES {
+                    sq[k] += c[k] * c[k];
+                }
             }
         }
         for (k, v) in rest.iter().enumerate() {
             let a = v.abs();
             mx[k] = if a > mx[k] { a } else { mx[k] };
-            sq[k] += v * v;
+            if SQUARES {
+                sq[k] += v * v;
+            }
         }
     }
     let largest = mx[0].max(mx[1]).max(mx[2].max(mx[3]));
@@ -497,12 +501,13 @@ mod tests {
                 mx = mx.max(v.abs());
                 sq += v * v;
             }
-            let (lanes_mx, lanes_sq) = largest_and_squares([&parts[0], &parts[1], &parts[2]]);
+            let (lanes_mx, lanes_sq) = largest_and_squares::<true>([&parts[0], &parts[1], &parts[2]]);
             assert_eq!(lanes_mx, mx);
+            assert_eq!(largest_and_squares::<false>([&parts[0], &parts[1], &parts[2]]), (mx, 0.0));
             assert!((lanes_sq - sq).abs() <= 1e-14 * sq, "{lanes_sq} against {sq}");
         }
         // A NaN is passed over by the maximum (as `f64::max`) and spoils the sum.
-        let (mx, sq) = largest_and_squares([&[1.0, f64::NAN, -3.0], &[2.0], &[]]);
+        let (mx, sq) = largest_and_squares::<true>([&[1.0, f64::NAN, -3.0], &[2.0], &[]]);
         assert_eq!(mx, 3.0);
         assert!(sq.is_nan());
     }
