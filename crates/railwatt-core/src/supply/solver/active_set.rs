@@ -11,7 +11,7 @@ impl Workspace {
     /// The active set's voltage and its current range there, for group `g`'s present state.
     pub(super) fn set_range(&mut self, net: &Network, g: usize, loads: &[TrainLoad]) {
         let floor = 1e-6 * net.voltage_scale_v;
-        let grp = self.groups[g];
+        let grp = &self.groups[g];
         let u = if grp.state.is_upper() { grp.clamp_v } else { grp.hold_v };
         let (mut lo, mut hi) = (0.0, 0.0);
         for q in grp.first..grp.end {

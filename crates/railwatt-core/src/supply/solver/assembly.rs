@@ -186,7 +186,7 @@ impl Workspace {
         }
         self.border.groups.clear();
         for g in self.n_chain..self.groups.len() {
-            let grp = self.groups[g];
+            let grp = &self.groups[g];
             let fp = grp.fp as usize;
             stamp_point(net, factor, fp, grp.conductance_s);
             if grp.state.is_constraint() {

@@ -150,7 +150,7 @@ impl Workspace {
         let mut iscale: f64 = 1.0;
         for g in 0..self.groups.len() {
             let u = self.group_voltage(net, g);
-            let grp = self.groups[g];
+            let grp = &self.groups[g];
             let (mut cur, mut dcur) = (0.0, 0.0);
             for q in grp.first..grp.end {
                 let t = &loads[self.order[q as usize] as usize];

@@ -197,7 +197,7 @@ impl Workspace {
         let mut iscale: f64 = 1.0;
         for g in 0..self.groups.len() {
             let u = self.group_voltage(net, g);
-            let grp = self.groups[g];
+            let grp = &self.groups[g];
             let (mut cur, mut dcur) = (0.0, 0.0);
             for q in grp.first..grp.end {
                 let t = &loads[self.order[q as usize] as usize];
@@ -207,8 +207,8 @@ impl Workspace {
                 dcur += di;
             }
             iscale = iscale.max(cur.abs()).max(grp.lambda.abs());
-            self.groups[g].current_a = cur;
-            self.groups[g].conductance_s = dcur;
+            let grp = &mut self.groups[g];
+            (grp.current_a, grp.conductance_s) = (cur, dcur);
         }
         self.i_scale = iscale;
         self.evaluate_substations(net);

@@ -26,11 +26,11 @@ impl Workspace {
                 continue;
             }
             let g = g as usize;
-            let grp = self.groups[g];
+            let grp = &self.groups[g];
             let u = self.group_voltage(net, g);
             sol.trains[i] = if saturated(t, grp.clamp_v) {
                 // Below the group's level: its whole band taken, as a set that is off.
-                limited_result(t, &Group { state: Limit::Off, ..grp }, u, floor)
+                limited_result(t, &Group { state: Limit::Off, ..*grp }, u, floor)
             } else if grp.in_active_set(t) {
                 limited_result(t, &grp, u, floor)
             } else {
