@@ -42,7 +42,8 @@ cargo build --release --quiet -p railwatt-core --examples --target-dir "$dir/gen
 unset RUSTFLAGS
 rm -f "$dir"/raw/*.profraw # the build scripts' own runs
 
-# 2. The training runs, through the command line (the core and the Python glue).
+# 2. The training runs: each through the command line (the core and the Python glue) and
+# through bench_sim (recorded and summary only).
 examples/fmu-vehicle/build.sh >/dev/null
 line=(--length-km 12 --substations 6 --vehicles 18 --hours 1 --seed 7)
 python3 benches/gen_double_track.py "${line[@]}" --out-dir "$dir/train/line" >/dev/null
