@@ -32,7 +32,7 @@ impl Workspace {
                 // Below the group's level: its whole band taken, as a set that is off.
                 limited_result(t, &Group { state: Limit::Off, ..*grp }, u, floor)
             } else if grp.in_active_set(t) {
-                limited_result(t, &grp, u, floor)
+                limited_result(t, grp, u, floor)
             } else {
                 free_result(t, u, floor)
             };
