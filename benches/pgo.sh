@@ -12,7 +12,9 @@
 # RUSTFLAGS for the benchmarks' examples are left in target/pgo/rustflags, and their target
 # directory is target/pgo/use. A profile serves only the builds it was taken from (a crate's
 # symbols differ between the extension, the examples and a build for an explicit target):
-# `make wheel` stays the plain build, as its cross-linked build would need a training of its own.
+# `make wheel` stays the plain build. Its build would need a training of its own, and an
+# instrumented wheel does not link with zig (zig cc takes rustc's `-u __llvm_profile_runtime`
+# for a file).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=.venv
