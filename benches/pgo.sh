@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The profile-guided release build (`make build-pgo`; `make bench` measures it).
 #
-# The extension is built instrumented, the command line runs every shipped example and two
-# generated lines that are not the benchmarks' own (one with leakage to earth), and the
-# extension is built again from what those runs measured. The profile guides the compiler's
+# The extension and the core's examples are built instrumented, the command line and
+# bench_sim run every shipped example and two generated lines that are not the benchmarks'
+# own (one with leakage to earth), and both are built again from what those runs measured. The profile guides the compiler's
 # choices (inlining, the order of hot and cold code), never the arithmetic: the results are
 # bit for bit those of the plain build (the benchmarks' digests tell).
 #

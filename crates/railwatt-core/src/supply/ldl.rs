@@ -42,10 +42,9 @@ impl Slot {
 /// order. Unknown `2b + m` is member m of block b.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct LdlPattern {
-    /// Unknowns of the system, and blocks (`n` rounded up to pairs).
-    n: usize,
+    /// Blocks: the system's unknowns rounded up to pairs.
     nb: usize,
-    /// The pad's number (`u32::MAX` without one).
+    /// The pad's number (`u32::MAX` without one: the unknowns are `2 nb`).
     pad: u32,
     /// Column structure of L: block rows `row_idx[col_ptr[j]..col_ptr[j+1]]` of block
     /// column j, sorted.
@@ -107,7 +106,6 @@ pub(crate) fn ordered_pattern(n: usize, edges: &[(u32, u32)], pairs: &[(u32, u32
     let plain = pattern_in_order(nb, &block_edges, &minimum_degree(nb, &block_edges, false));
     let interleaved = pattern_in_order(nb, &block_edges, &minimum_degree(nb, &block_edges, true));
     let (mut pattern, new_block) = if interleaved.0.blocks() <= plain.0.blocks() { interleaved } else { plain };
-    pattern.n = n;
     let mut new_of = vec![0u32; n];
     for (b, m) in members.iter().enumerate() {
         for (k, &old) in m.iter().enumerate() {
@@ -217,8 +215,7 @@ pub(crate) fn minimum_degree(n: usize, edges: &[(u32, u32)], interleave: bool) -
 
 impl LdlPattern {
     /// Symbolic factorisation of a pattern of `nb` blocks already in elimination order (its
-    /// edges between blocks); the system's unknowns are taken as `2 nb` until
-    /// `ordered_pattern` sets their number.
+    /// edges between blocks), without a pad until `ordered_pattern` places one.
     pub(crate) fn new(nb: usize, edges: &[(u32, u32)]) -> LdlPattern {
         // Elimination in the given order: the later neighbours of j form column j of L,
         // and become a clique (fill).
@@ -277,7 +274,7 @@ impl LdlPattern {
                 }
             }
         }
-        LdlPattern { n: 2 * nb, nb, pad: u32::MAX, col_ptr, row_idx, row_ptr, rows, update_pos }
+        LdlPattern { nb, pad: u32::MAX, col_ptr, row_idx, row_ptr, rows, update_pos }
     }
 
     /// Length of a vector of the system's unknowns: the unknowns and the pad, if any.
@@ -287,7 +284,7 @@ impl LdlPattern {
 
     /// Number of unknowns of the system (the pad not counted).
     pub(crate) fn unknowns(&self) -> usize {
-        self.n
+        2 * self.nb - usize::from(self.pad != u32::MAX)
     }
 
     /// Number of blocks of L below the diagonal.

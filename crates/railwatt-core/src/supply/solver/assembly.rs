@@ -7,7 +7,7 @@
 //! exactly (its two potentials collapse to one unknown with an offset); at a fixed point it
 //! is an augmented stamp plus a bordered system solved through a small Schur complement.
 
-use super::super::ldl::LdlFactor;
+use super::super::ldl::{LdlFactor, Slot};
 use super::super::network::{add_at, pot, Ideal, Network};
 use super::workspace::{Elimination, Group, Workspace};
 use super::Stop;
@@ -16,25 +16,28 @@ use super::Stop;
 /// positive value gives the exact constraint; this one keeps the bordered system well scaled.
 const ALPHA_S: f64 = 1e3;
 
+/// Adds conductance `g` (S) between two unknowns: at their diagonal slots `da`, `db` and
+/// their pair's slot.
+#[inline]
+fn stamp_conductance(factor: &mut LdlFactor, da: Slot, db: Slot, pair: Slot, g: f64) {
+    factor.add(da, g);
+    factor.add(db, g);
+    factor.add(pair, -g);
+}
+
 /// Adds conductance `g` (S) between the contact and the return of fixed point `fp`.
 #[inline]
 fn stamp_point(net: &Network, factor: &mut LdlFactor, fp: usize, g: f64) {
     let p = &net.points[fp];
-    factor.add(p.diag_c, g);
-    factor.add(p.diag_r, g);
-    factor.add(p.pair, -g);
+    stamp_conductance(factor, p.diag_c, p.diag_r, p.pair, g);
 }
 
 /// Adds `sign` times span `s`'s plain conductances (contact and return, no loads).
 fn stamp_plain_span(net: &Network, factor: &mut LdlFactor, s: usize, sign: f64) {
     let span = &net.spans[s];
-    let (sl, gc, gr) = (&span.slots, sign * span.contact_s, sign * span.return_s);
-    factor.add(sl[0], gc);
-    factor.add(sl[2], gc);
-    factor.add(sl[5], -gc);
-    factor.add(sl[1], gr);
-    factor.add(sl[3], gr);
-    factor.add(sl[8], -gr);
+    let sl = &span.slots;
+    stamp_conductance(factor, sl[0], sl[2], sl[5], sign * span.contact_s);
+    stamp_conductance(factor, sl[1], sl[3], sl[8], sign * span.return_s);
 }
 
 /// A factor for `net` whose base holds what every step's Jacobian has: the links and every
@@ -43,9 +46,7 @@ pub(super) fn factor_with_base(net: &Network) -> LdlFactor {
     let mut factor = LdlFactor::new(&net.pattern);
     factor.clear();
     for b in &net.branches {
-        factor.add(b.da, b.conductance_s);
-        factor.add(b.db, b.conductance_s);
-        factor.add(b.pair, -b.conductance_s);
+        stamp_conductance(&mut factor, b.da, b.db, b.pair, b.conductance_s);
     }
     for s in 0..net.spans.len() {
         stamp_plain_span(net, &mut factor, s, 1.0);
