@@ -63,11 +63,6 @@ macro_rules! columns {
         }
 
         impl $table {
-            #[inline]
-            pub fn push(&mut self, row: $row) {
-                $( self.$field.push(row.$field); )*
-            }
-
             /// Rows recorded.
             pub fn len(&self) -> usize {
                 [$( self.$field.len() ),*][0]
@@ -100,6 +95,23 @@ macro_rules! columns {
             }
         }
 
+        impl Rows for $table {
+            type Row = $row;
+
+            #[inline]
+            fn extend_rows(&mut self, rows: &[$row]) {
+                $( self.$field.extend(rows.iter().map(|r| r.$field)); )*
+            }
+
+            fn len(&self) -> usize {
+                $table::len(self)
+            }
+
+            fn reserve(&mut self, extra: usize) {
+                $table::reserve(self, extra)
+            }
+        }
+
         /// The kernel columns of the table (see [`Column`]).
         pub const $schema: &[Column] = &[
             $( Column { name: columns!(@name $field, $kind), unit: $unit, meaning: $meaning, kind: $kind }, )*
@@ -111,6 +123,71 @@ macro_rules! columns {
     (@ref u32, $v:expr) => { ColumnRef::U32(&$v) };
     // An id column's kernel field is `<name>_index`; the table calls it `<name>`.
     (@name $field:ident, $kind:expr) => { strip_index(stringify!($field)) };
+}
+
+/// A table of columns that takes rows: what [`Staged`] fills.
+pub trait Rows: Default {
+    type Row: Copy + Default + std::fmt::Debug;
+    /// Appends `rows`, column by column.
+    fn extend_rows(&mut self, rows: &[Self::Row]);
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Room for `extra` more rows, when the memory can be had.
+    fn reserve(&mut self, extra: usize);
+}
+
+/// Rows held back before they go to the columns, a block at a time: 128 bytes of an f64
+/// column and 64 of a u32 one, at least one whole cache line of each.
+const STAGED_ROWS: usize = 16;
+
+/// A table filled row by row, as the recorder fills its tables in the time loop: the rows
+/// go to the columns in blocks of [`STAGED_ROWS`], one column after the other. Its table
+/// is had only through [`Staged::finish`], which writes the rows still held.
+///
+/// Why blocks: a table's columns are allocations of one size, so each starts at the same
+/// offset in its pages, and the values of one row, written one column after the other,
+/// fall into the same cache set. With more columns than the cache has ways (the vehicles
+/// table has 20), the lines being filled evict each other before they are full. A block
+/// writes whole lines of one column in turn.
+#[derive(Debug, Clone, Default)]
+pub struct Staged<T: Rows> {
+    table: T,
+    block: [T::Row; STAGED_ROWS],
+    held: usize,
+}
+
+impl<T: Rows> Staged<T> {
+    #[inline]
+    pub fn push(&mut self, row: T::Row) {
+        self.block[self.held] = row;
+        self.held += 1;
+        if self.held == STAGED_ROWS {
+            self.table.extend_rows(&self.block);
+            self.held = 0;
+        }
+    }
+
+    /// Rows pushed.
+    pub fn len(&self) -> usize {
+        self.table.len() + self.held
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Room for `extra` more rows in every column (see the tables' `reserve`).
+    pub fn reserve(&mut self, extra: usize) {
+        self.table.reserve(extra);
+    }
+
+    /// The table with every row pushed.
+    pub fn finish(mut self) -> T {
+        self.table.extend_rows(&self.block[..self.held]);
+        self.table
+    }
 }
 
 /// A borrowed kernel column.
@@ -332,8 +409,38 @@ mod tests {
         let mut cols = VehicleColumns::default();
         cols.reserve(usize::MAX / 64);
         assert_eq!(cols.allocated_bytes(), 0);
-        cols.push(VehicleRow::default());
-        assert_eq!(cols.len(), 1);
+        let mut rows = Staged { table: cols, ..Default::default() };
+        rows.push(VehicleRow::default());
+        assert_eq!(rows.finish().len(), 1);
+    }
+
+    #[test]
+    fn staged_rows_reach_every_column_in_order_the_last_block_at_the_finish() {
+        let mut rows: Staged<SubstationColumns> = Staged::default();
+        let n = 3 * STAGED_ROWS + 5;
+        for k in 0..n {
+            assert_eq!(rows.len(), k);
+            let x = k as f64;
+            rows.push(SubstationRow {
+                time_s: x,
+                substation_index: k as u32,
+                busbar_voltage_v: 2.0 * x,
+                current_a: 3.0 * x,
+                power_w: 4.0 * x,
+                rail_potential_v: 5.0 * x,
+                earthing_current_a: 6.0 * x,
+            });
+        }
+        let table = rows.finish();
+        assert_eq!(table.len(), n);
+        let expect = |scale: f64| (0..n).map(|k| scale * k as f64).collect::<Vec<f64>>();
+        assert_eq!(table.time_s, expect(1.0));
+        assert_eq!(table.substation_index, (0..n as u32).collect::<Vec<u32>>());
+        assert_eq!(table.busbar_voltage_v, expect(2.0));
+        assert_eq!(table.current_a, expect(3.0));
+        assert_eq!(table.power_w, expect(4.0));
+        assert_eq!(table.rail_potential_v, expect(5.0));
+        assert_eq!(table.earthing_current_a, expect(6.0));
     }
 
     #[test]

@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use super::columns::{WindowColumns, WindowRow};
+use super::columns::{Staged, WindowColumns, WindowRow};
 use super::stats::kwh;
 use super::summary::{
     ConductorEvaluation, Evaluations, LoadDurationPoint, SubstationEvaluation, TrainEvaluation, WindowEvaluation,
@@ -440,7 +440,7 @@ impl Evaluator {
 
     /// The window rows of a recorded step: each full window every tenth of its length (in
     /// multiples of `record_every` steps).
-    pub fn record_windows(&self, step: u64, record_every: u64, rows: &mut WindowColumns) {
+    pub fn record_windows(&self, step: u64, record_every: u64, rows: &mut Staged<WindowColumns>) {
         let t = self.last_time_s;
         let ns = self.substations.len();
         for (k, spec) in self.spec.windows.iter().enumerate() {

@@ -28,7 +28,7 @@ use crate::build::{En50163, Simulation};
 use crate::error::{Error, ErrorKind};
 use crate::kernel::{Observer, RunStep, StepState, StorageHook};
 use crate::supply::{Solution, SolverStats, TrainState};
-use columns::{StorageRow, SubstationRow, VehicleRow};
+use columns::{Staged, StorageRow, SubstationRow, VehicleRow};
 use stats::{kwh, Audit, LineExchange, StoreStats, SubstationStats, VehicleStats};
 use summary::{
     EnergyKwh, OnBoardStoreSummary, ProblemSummary, RunFailure, RunStatus, SolverSummary, VehicleSummary, VoltageAt,
@@ -136,10 +136,10 @@ pub const MAX_RESERVED_ROWS: usize = 1 << 24;
 /// Collects what a run produces, step by step.
 #[derive(Debug)]
 pub struct Recorder {
-    vehicle_rows: VehicleColumns,
-    substation_rows: SubstationColumns,
-    storage_rows: StorageColumns,
-    window_rows: WindowColumns,
+    vehicle_rows: Staged<VehicleColumns>,
+    substation_rows: Staged<SubstationColumns>,
+    storage_rows: Staged<StorageColumns>,
+    window_rows: Staged<WindowColumns>,
     /// Per run: its on-board store's sums, when it has a store.
     store_stats: Vec<Option<StoreStats>>,
     /// Wayside stores' sums.
@@ -217,10 +217,10 @@ impl Recorder {
             .map(|m| StoreStats::new(m.device.soc(), m.device.usable_energy_j()))
             .collect();
         Recorder {
-            vehicle_rows: VehicleColumns::default(),
-            substation_rows: SubstationColumns::default(),
-            storage_rows: StorageColumns::default(),
-            window_rows: WindowColumns::default(),
+            vehicle_rows: Staged::default(),
+            substation_rows: Staged::default(),
+            storage_rows: Staged::default(),
+            window_rows: Staged::default(),
             store_stats,
             wayside_stats,
             audit: Audit::default(),
@@ -361,11 +361,11 @@ impl Recorder {
         summary.timetable =
             self.timetable.summary(sim, |i| (stats[i].energy_in_j, stats[i].energy_out_j, stats[i].traction_mech_j));
         Output {
-            vehicles: self.vehicle_rows,
-            substations: self.substation_rows,
-            storage: self.storage_rows,
+            vehicles: self.vehicle_rows.finish(),
+            substations: self.substation_rows.finish(),
+            storage: self.storage_rows.finish(),
             storage_ids,
-            windows: self.window_rows,
+            windows: self.window_rows.finish(),
             window_element_ids,
             vehicle_ids,
             track_ids,

@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::columns::{RailPotentialTable, StrayCurrentColumns, StrayCurrentRow};
+use super::columns::{RailPotentialTable, Staged, StrayCurrentColumns, StrayCurrentRow};
 use crate::build::Simulation;
 use crate::supply::{Chords, RailStretch, Solution, SupplyNetwork};
 
@@ -245,7 +245,7 @@ pub struct RailRecorder {
     stray_tracks: Vec<u32>,
     conductor_stray_track: Vec<u32>,
     track_stray_a: Vec<f64>,
-    stray_rows: StrayCurrentColumns,
+    stray_rows: Staged<StrayCurrentColumns>,
 }
 
 impl RailRecorder {
@@ -593,7 +593,7 @@ impl RailRecorder {
                 .collect(),
         };
         let stray = Some(self.stray(sim, track_ids));
-        RailResults { table, stray_rows: self.stray_rows, rail: Some(rail), stray }
+        RailResults { table, stray_rows: self.stray_rows.finish(), rail: Some(rail), stray }
     }
 
     fn stray(&self, sim: &Simulation, track_ids: &[String]) -> StrayCurrentSummary {
