@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import platform
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -104,7 +107,8 @@ class Study:
         timing: dict[str, float] = {}
         started = time.perf_counter()
         # A study whose cases are all done needs no cluster.
-        with _client(client, workers, timing) if todo else contextlib.nullcontext() as c:
+        cluster = _client(client, workers, timing) if todo else contextlib.nullcontext()
+        with _dask_quiet_after_ctrl_c(), cluster as c:
             ran = time.perf_counter()
             with _bar(len(spec.cases), len(done), progress) as bar, _kept_on_interrupt(store, results, spec):
                 for case, result in run_cases(c, spec.inputs, todo, spec.keep_tables):
@@ -144,6 +148,33 @@ def _kept_on_interrupt(store: CaseStore | None, results: dict[str, Any], spec: _
             f"{len(results)} of {total} cases are done and kept in {store.dir.absolute()}; "
             "no study tables written: run the same study into the same folder to go on from them"
         ) from None
+
+
+@contextlib.contextmanager
+def _dask_quiet_after_ctrl_c() -> Iterator[None]:
+    """After a Ctrl-C, the client's event loop reports the waits the interrupt cut short
+    (tornado's callbacks, distributed's closing connections) as errors with tracebacks:
+    noise beside the study's own message of what was kept. A SIGINT handler turns logging
+    off before the interrupt reaches Dask's waits, and it is turned on again once the
+    cluster is closed. Only where Python's own handler is in place (the main thread,
+    Ctrl-C not ignored)."""
+    if threading.current_thread() is not threading.main_thread() or (
+        signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    disabled = logging.root.manager.disable
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        logging.disable(logging.CRITICAL)
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        logging.disable(disabled)
 
 
 @contextlib.contextmanager
