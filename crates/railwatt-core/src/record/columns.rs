@@ -143,8 +143,8 @@ pub trait Rows: Default {
 const STAGED_ROWS: usize = 16;
 
 /// A table filled row by row, as the recorder fills its tables in the time loop: the rows
-/// go to the columns in blocks of [`STAGED_ROWS`], one column after the other. Its table
-/// is had only through [`Staged::finish`], which writes the rows still held.
+/// go to the columns a block at a time, one column after the other. Its table is had only
+/// through [`Staged::finish`], which writes the rows still held.
 ///
 /// Why blocks: a table's columns are allocations of one size, so each starts at the same
 /// offset in its pages, and the values of one row, written one column after the other,
