@@ -107,8 +107,8 @@ class Study:
         timing: dict[str, float] = {}
         started = time.perf_counter()
         # A study whose cases are all done needs no cluster.
-        cluster = _client(client, workers, timing) if todo else contextlib.nullcontext()
-        with _dask_quiet_after_ctrl_c(), cluster as c:
+        client_context = _client(client, workers, timing) if todo else contextlib.nullcontext()
+        with _dask_quiet_after_ctrl_c(), client_context as c:
             ran = time.perf_counter()
             with _bar(len(spec.cases), len(done), progress) as bar, _kept_on_interrupt(store, results, spec):
                 for case, result in run_cases(c, spec.inputs, todo, spec.keep_tables):
