@@ -148,6 +148,8 @@ bench: build-pgo $(BENCH_GEN)/railml2-big.railml $(BENCH_GEN)/double-track/scena
 	$(BENCH_RUN) bench_sim -- $(BENCH_GEN)/double-track/scenario.toml
 	@echo "== 3c. scaling, summary only: 100 km / 50 substations and 200 km / 100 substations for 12 h, 200 km for 2 h (goal: 200 km 12 h within 1.15x, 200 km 2 h within 2x of the ns per vehicle-step of 3b)"
 	for s in $(BENCH_LINES); do $(BENCH_RUN) bench_sim -- $$s --summary-only || exit 1; done
+	@echo "== 3d. the recorder's tables: the day's 1,954,616 vehicle rows written one row at a time and through Staged (docs/performance.md)"
+	$(BENCH_RUN) bench_columns
 	@echo "== 4. study: 200 variants (headway x substation voltage) of the double track for 2 h, summary only, 1 and 2 workers (goal: speed-up >= 1.8, overhead < 5 % of a case)"
 	$(PY) benches/bench_study.py $(BENCH_GEN)/double-track-2h
 	@echo "== 5. FMU vehicles: the same day, every tram's energy system an FMU (docs/fmu.md)"
