@@ -14,7 +14,11 @@
 
 use std::time::Instant;
 
-use railwatt_core::record::columns::{ColumnRef, Rows, Staged, VehicleColumns, VehicleRow};
+use railwatt_core::record::columns::{Rows, Staged, VehicleColumns, VehicleRow};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::Digest;
 
 /// The day benchmark's vehicle-steps.
 const ROWS: usize = 1_954_616;
@@ -47,19 +51,9 @@ fn row(k: usize) -> VehicleRow {
 }
 
 fn digest(table: &VehicleColumns) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |x: u64| {
-        for b in x.to_le_bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    for (_, column) in table.columns() {
-        match column {
-            ColumnRef::F64(v) => v.iter().for_each(|&x| eat(x.to_bits())),
-            ColumnRef::U32(v) => v.iter().for_each(|&x| eat(x as u64)),
-        }
-    }
-    h
+    let mut h = Digest::new();
+    h.columns(&table.columns());
+    h.0
 }
 
 /// Every row written one at a time, each row's values one column after another.

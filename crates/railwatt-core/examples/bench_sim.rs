@@ -17,7 +17,7 @@ use railwatt_core::record::Output;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::{peak_rss_kb, status_kb};
+use common::{peak_rss_kb, status_kb, Digest};
 
 /// Resident memory now in kB (Linux `VmRSS`), if known.
 fn rss_kb() -> Option<u64> {
@@ -48,28 +48,11 @@ fn column_bytes(out: &Output) -> (usize, usize) {
 /// A digest of every recorded value and of the summary (FNV-1a over the bits), to check that
 /// an optimisation leaves the results bit for bit unchanged.
 fn digest(out: &Output) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |x: u64| {
-        for b in x.to_le_bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    // Integer columns first, then the float columns, each in table order.
-    let (vehicles, substations) = (out.vehicles.columns(), out.substations.columns());
-    for columns in [&vehicles, &substations] {
-        for (_, c) in columns.iter() {
-            if let ColumnRef::U32(v) = c {
-                v.iter().for_each(|&x| eat(x as u64));
-            }
-        }
-        for (_, c) in columns.iter() {
-            if let ColumnRef::F64(v) = c {
-                v.iter().for_each(|&x| eat(x.to_bits()));
-            }
-        }
-    }
-    canonical_json(&out.summary.to_value()).bytes().for_each(|b| eat(b as u64));
-    h
+    let mut h = Digest::new();
+    h.columns(&out.vehicles.columns());
+    h.columns(&out.substations.columns());
+    canonical_json(&out.summary.to_value()).bytes().for_each(|b| h.eat(b as u64));
+    h.0
 }
 
 /// JSON text with the keys of every object in sorted order, whatever order the summary

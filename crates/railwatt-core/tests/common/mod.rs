@@ -90,3 +90,35 @@ pub fn status_kb(key: &str) -> Option<u64> {
 pub fn peak_rss_kb() -> Option<u64> {
     status_kb("VmHWM:")
 }
+
+/// FNV-1a over 64-bit words: the benchmarks' digests of results, to check that an
+/// optimisation leaves them bit for bit unchanged.
+pub struct Digest(pub u64);
+
+impl Digest {
+    pub fn new() -> Digest {
+        Digest(0xcbf2_9ce4_8422_2325)
+    }
+
+    pub fn eat(&mut self, x: u64) {
+        for b in x.to_le_bytes() {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    /// A table's kernel columns: the integer columns first, then the float columns, each in
+    /// table order, every value's bits.
+    pub fn columns(&mut self, columns: &[(&str, railwatt_core::record::columns::ColumnRef<'_>)]) {
+        use railwatt_core::record::columns::ColumnRef;
+        for (_, c) in columns {
+            if let ColumnRef::U32(v) = c {
+                v.iter().for_each(|&x| self.eat(x as u64));
+            }
+        }
+        for (_, c) in columns {
+            if let ColumnRef::F64(v) = c {
+                v.iter().for_each(|&x| self.eat(x.to_bits()));
+            }
+        }
+    }
+}
