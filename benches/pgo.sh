@@ -3,9 +3,10 @@
 #
 # The extension and the core's examples are built instrumented, the command line and
 # bench_sim run every shipped example and two generated lines that are not the benchmarks'
-# own (one with leakage to earth), and both are built again from what those runs measured. The profile guides the compiler's
-# choices (inlining, the order of hot and cold code), never the arithmetic: the results are
-# bit for bit those of the plain build (the benchmarks' digests tell).
+# own (one with leakage to earth), and both are built again from what those runs
+# measured. The profile guides the compiler's choices (inlining, the order of hot and cold
+# code), never the arithmetic: the results are bit for bit those of the plain build (the
+# benchmarks' digests tell).
 #
 # It needs the llvm-profdata of rustc's own LLVM (rustup's llvm-tools, or Debian's
 # llvm-NN); without one, the plain release build is made and said so. Either way the
